@@ -19,7 +19,7 @@ from scipy import ndimage
 
 from .errors import ConfigError
 
-__all__ = ["World"]
+__all__ = ["World", "pack_positions", "check_positions"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,3 +197,68 @@ class World:
         """Flat cell index ``j * nx + i`` of the cell containing each point, ``(q,)``."""
         ji = self.cell_index(points)
         return ji[:, 0] * self.nx + ji[:, 1]
+
+
+def pack_positions(
+    world: World, count: int, radius: float, clearance: float, center: np.ndarray | None = None
+) -> np.ndarray:
+    """``count`` start positions on a hexagonal lattice of pitch ``2 (radius + clearance)``.
+
+    The lattice points nearest ``center`` (default: the domain centre) where a robot keeps
+    ``clearance`` to every obstacle and stays inside the domain are taken, nearest first. Raises
+    :class:`ConfigError` when fewer than ``count`` fit. Returns ``(count, 2)``.
+    """
+    xmin, xmax, ymin, ymax = world.domain
+    c = (
+        np.array([(xmin + xmax) / 2, (ymin + ymax) / 2])
+        if center is None
+        else np.asarray(center, dtype=float)
+    )
+    pitch = 2.0 * (radius + clearance) * (1.0 + 1e-9)
+    row = pitch * np.sqrt(3.0) / 2.0
+    nj = int(np.ceil(max(c[1] - ymin, ymax - c[1]) / row)) + 1
+    ni = int(np.ceil(max(c[0] - xmin, xmax - c[0]) / pitch)) + 2
+    j, i = np.meshgrid(np.arange(-nj, nj + 1), np.arange(-ni, ni + 1), indexing="ij")
+    pts = np.column_stack(
+        [(c[0] + (i + 0.5 * (j % 2)) * pitch).ravel(), (c[1] + j * row).ravel()]
+    )
+    ok = (world.obstacle_clearance(pts) >= radius + clearance) & (
+        world.boundary_clearance(pts) >= radius
+    )
+    pts = pts[ok]
+    order = np.lexsort((pts[:, 1], pts[:, 0], np.round(np.linalg.norm(pts - c, axis=1), 12)))
+    if len(order) < count:
+        raise ConfigError(
+            f"robots.count: {count} robots of radius {radius} with clearance {clearance} do not "
+            f"fit in the free space (at most {len(order)} on the start lattice)"
+        )
+    return pts[order[:count]]
+
+
+def check_positions(world: World, positions: np.ndarray, radius: float) -> None:
+    """Raise :class:`ConfigError` if robots overlap, enter an obstacle or leave the domain."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    out = world.boundary_clearance(pos) < radius
+    if np.any(out):
+        k = int(np.argmax(out))
+        raise ConfigError(
+            f"robots.positions[{k}]: robot at {pos[k].tolist()} of radius {radius} is not inside "
+            f"the domain {list(world.domain)}"
+        )
+    inside = world.obstacle_clearance(pos) < radius
+    if np.any(inside):
+        k = int(np.argmax(inside))
+        raise ConfigError(
+            f"robots.positions[{k}]: robot at {pos[k].tolist()} of radius {radius} overlaps an "
+            "obstacle"
+        )
+    if len(pos) > 1:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(pos).query_pairs(2.0 * radius * (1 - 1e-12), output_type="ndarray")
+        if len(pairs):
+            a, b = sorted(int(v) for v in pairs[0])
+            raise ConfigError(
+                f"robots.positions[{b}]: robots {a} and {b} overlap (centres closer than "
+                f"2 * radius = {2 * radius})"
+            )
