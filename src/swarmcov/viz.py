@@ -1,0 +1,73 @@
+"""Figures drawn from a mission's result (headless, Agg)."""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
+
+from . import partition  # noqa: E402
+
+if TYPE_CHECKING:
+    from .record import Result
+
+__all__ = ["snapshot"]
+
+
+def _draw_world(ax, world, obstacles) -> None:
+    for x, y, r in obstacles:
+        ax.add_patch(Circle((x, y), r, color="black", zorder=3))
+    xmin, xmax, ymin, ymax = world.domain
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+
+
+def _draw_robots(ax, positions, radius, clearance) -> None:
+    for k, (x, y) in enumerate(positions):
+        ax.add_patch(Circle((x, y), radius + clearance, fill=False, ec="tab:green", lw=0.8, zorder=5))
+        ax.add_patch(Circle((x, y), radius, color="tab:green", zorder=5))
+        if len(positions) <= 32:
+            ax.annotate(str(k), (x, y), fontsize=6, ha="center", va="center", color="white", zorder=6)
+
+
+def _voronoi_edges(world, labels) -> np.ndarray:
+    """Boolean (ny, nx) mask of cells on a Voronoi boundary."""
+    edge = np.zeros(labels.shape, dtype=bool)
+    edge[:, 1:] |= (labels[:, 1:] != labels[:, :-1]) & (labels[:, 1:] >= 0) & (labels[:, :-1] >= 0)
+    edge[1:, :] |= (labels[1:, :] != labels[:-1, :]) & (labels[1:, :] >= 0) & (labels[:-1, :] >= 0)
+    return edge
+
+
+def snapshot(result: Result, path: str | os.PathLike[str]) -> None:
+    """Final estimate as a heat map, obstacles, the Voronoi cells of the final positions and the
+    robots with their clearance discs."""
+    world = result.world
+    final = result.positions[-1]
+    labels = partition.voronoi(world, final)
+    fig, ax = plt.subplots(figsize=(6.4, 5.6), dpi=100)
+    xmin, xmax, ymin, ymax = world.domain
+    mean = np.where(world.free, result.posterior_mean, np.nan)
+    im = ax.imshow(mean, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="viridis", zorder=1)
+    fig.colorbar(im, ax=ax, label="estimated density phi_hat")
+    edges = np.ma.masked_where(~_voronoi_edges(world, labels), np.ones(labels.shape))
+    ax.imshow(edges, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="gray_r", vmin=0, vmax=1.5, alpha=0.8, zorder=2)
+    _draw_world(ax, world, world.obstacles)
+    _draw_robots(ax, final, result.config.robots.radius, result.config.robots.clearance)
+    s = result.summary()
+    ax.set_title(
+        f"{s['scenario']}  seed {s['seed']}  {s['robots']} robots  iteration {s['iterations']}\n"
+        f"max variance {s['final_max_variance']:.3f}  collisions {s['collisions']}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, format="png", metadata={"Software": None})
+    plt.close(fig)
