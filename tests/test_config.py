@@ -26,7 +26,12 @@ def test_presets_registered_and_described():
 
 def test_scenario_values():
     s1 = load_scenario("scenario1")
-    assert s1.world.obstacles == ((0.2, 0.2, 0.12), (0.8, 0.8, 0.12), (0.8, 0.2, 0.05), (0.2, 0.8, 0.05))
+    assert s1.world.obstacles == (
+        (0.2, 0.2, 0.12),
+        (0.8, 0.8, 0.12),
+        (0.8, 0.2, 0.05),
+        (0.2, 0.8, 0.05),
+    )
     assert s1.robots.count == 8 and s1.mission.iterations == 100 and s1.mission.strategy == 1
     s3 = load_scenario("scenario3")
     assert s3.mission.var_threshold == 0.5
@@ -34,7 +39,9 @@ def test_scenario_values():
 
 
 def test_toml_round_trip():
-    c = apply_overrides(load_scenario("scenario2"), ["robots=12", "estimation.kernel='exponential'"])
+    c = apply_overrides(
+        load_scenario("scenario2"), ["robots=12", "estimation.kernel='exponential'"]
+    )
     again = parse_toml(c.to_toml())
     assert again == parse_toml(again.to_toml())
     assert again.robots.count == 12 and again.estimation.kernel == "exponential"

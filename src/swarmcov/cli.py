@@ -119,8 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--strategy", type=int, choices=(1, 2), help="termination strategy")
     r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     r.add_argument("--iterations", type=int, help="N_total (mission.iterations)")
-    r.add_argument("--var-threshold", dest="var_threshold", type=float, help="stop when max variance < X")
-    r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a configuration key")
+    r.add_argument(
+        "--var-threshold", dest="var_threshold", type=float, help="stop when max variance < X"
+    )
+    r.add_argument(
+        "--set", action="append", metavar="SECTION.KEY=VALUE", help="override a configuration key"
+    )
     r.add_argument("--out", help="output directory (must not exist or be empty)")
     r.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     r.set_defaults(func=_cmd_run)

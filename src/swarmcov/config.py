@@ -1,4 +1,5 @@
-"""Mission configuration: frozen dataclasses with the paper's defaults, read from and written to TOML.
+"""Mission configuration: frozen dataclasses with the paper's defaults, read from and written to
+TOML.
 
 A configuration file has one table per pipeline stage; every key is optional and defaults to
 the paper's value (Section 4 and the method notes). An unknown table or key is an error that
@@ -72,7 +73,9 @@ def _choice(section: str, name: str, value: Any, allowed: tuple[str, ...]) -> st
     return str(value)
 
 
-def _rows(section: str, name: str, value: Any, width: int, what: str) -> tuple[tuple[float, ...], ...]:
+def _rows(
+    section: str, name: str, value: Any, width: int, what: str
+) -> tuple[tuple[float, ...], ...]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -139,14 +142,20 @@ class RobotsConfig:
         object.__setattr__(self, "count", _int("robots", "count", self.count, 1))
         object.__setattr__(self, "radius", _positive("robots", "radius", self.radius))
         object.__setattr__(self, "clearance", _nonneg("robots", "clearance", self.clearance))
-        object.__setattr__(self, "start", _choice("robots", "start", self.start, ("pack", "positions")))
+        object.__setattr__(
+            self, "start", _choice("robots", "start", self.start, ("pack", "positions"))
+        )
         if self.center is not None:
-            object.__setattr__(self, "center", _rows("robots", "center", [self.center], 2, "[x, y]")[0])
+            object.__setattr__(
+                self, "center", _rows("robots", "center", [self.center], 2, "[x, y]")[0]
+            )
         pos = _rows("robots", "positions", self.positions, 2, "[x, y]")
         object.__setattr__(self, "positions", pos)
         if self.start == "positions":
             if not pos:
-                raise ConfigError("robots.positions: required (a list of [x, y]) when start = 'positions'")
+                raise ConfigError(
+                    "robots.positions: required (a list of [x, y]) when start = 'positions'"
+                )
             if len(pos) != self.count:
                 raise ConfigError(
                     f"robots.count: must equal the number of robots.positions ({len(pos)}), "
@@ -167,11 +176,17 @@ class EstimationConfig:
     noise_variance: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "kernel", _choice("estimation", "kernel", self.kernel, ("gaussian", "exponential")))
+        object.__setattr__(
+            self,
+            "kernel",
+            _choice("estimation", "kernel", self.kernel, ("gaussian", "exponential")),
+        )
         object.__setattr__(self, "scale", _positive("estimation", "scale", self.scale))
         if self.noise_variance is not None:
             object.__setattr__(
-                self, "noise_variance", _positive("estimation", "noise_variance", self.noise_variance)
+                self,
+                "noise_variance",
+                _positive("estimation", "noise_variance", self.noise_variance),
             )
         if not isinstance(self.method, str):
             raise ConfigError(f"estimation.method: must be a string, got {self.method!r}")
@@ -220,12 +235,18 @@ class NavigationConfig:
         object.__setattr__(self, "w", _nonneg("navigation", "w", self.w))
         if self.neighbor_distance is not None:
             object.__setattr__(
-                self, "neighbor_distance", _positive("navigation", "neighbor_distance", self.neighbor_distance)
+                self,
+                "neighbor_distance",
+                _positive("navigation", "neighbor_distance", self.neighbor_distance),
             )
         if self.max_neighbors is not None:
-            object.__setattr__(self, "max_neighbors", _int("navigation", "max_neighbors", self.max_neighbors, 1))
+            object.__setattr__(
+                self, "max_neighbors", _int("navigation", "max_neighbors", self.max_neighbors, 1)
+            )
         if self.timeout < self.dt:
-            raise ConfigError(f"navigation.timeout: must be >= navigation.dt ({self.dt}), got {self.timeout}")
+            raise ConfigError(
+                f"navigation.timeout: must be >= navigation.dt ({self.dt}), got {self.timeout}"
+            )
         if not isinstance(self.navigator, str):
             raise ConfigError(f"navigation.navigator: must be a string, got {self.navigator!r}")
 
@@ -391,7 +412,7 @@ def read_toml(path: str | Path) -> Config:
 
 
 def parse_value(text: str) -> Any:
-    """Read a ``--set`` value as a TOML value (number, bool, string, array); bare words are strings."""
+    """Read a ``--set`` value as TOML (number, bool, string, array); bare words are strings."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

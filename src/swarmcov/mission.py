@@ -42,7 +42,9 @@ ProgressCallback = Callable[[int, int, dict[str, float]], None]
 
 def build_world(config: Config) -> World:
     w = config.world
-    return World(domain=w.domain, spacing=w.spacing, obstacles=np.asarray(w.obstacles).reshape(-1, 3))
+    return World(
+        domain=w.domain, spacing=w.spacing, obstacles=np.asarray(w.obstacles).reshape(-1, 3)
+    )
 
 
 def start_positions(config: Config, world: World) -> np.ndarray:
@@ -138,9 +140,7 @@ def run(
         # ---------------------------------------------------------- 1. estimation
         t0 = time.perf_counter()
         values = phi.measure(positions, rng, config.field.noise_variance)
-        measurements.append(
-            np.column_stack([np.full(n, it), np.arange(n), positions, values])
-        )
+        measurements.append(np.column_stack([np.full(n, it), np.arange(n), positions, values]))
         estimator.add(positions, values)
         mean_flat, var_flat = estimator.grid_mean_variance()
         mean_grid = mean_flat.reshape(world.shape)
@@ -193,7 +193,9 @@ def run(
 
         # ---------------------------------------------------------- 4. planning
         t0 = time.perf_counter()
-        goals = np.array([planner.resolve_goal(p, g) for p, g in zip(positions, goals)])
+        goals = np.array(
+            [planner.resolve_goal(p, g) for p, g in zip(positions, goals, strict=True)]
+        )
         routes = planner.plan_many(positions, goals)
         for i, route in enumerate(routes):
             for k, (x, y) in enumerate(route):
@@ -210,7 +212,9 @@ def run(
             targets = current_targets(routes, route_index)
             preferred = -nc.k_prop * (positions - targets)
             speed = np.linalg.norm(preferred, axis=1, keepdims=True)
-            preferred = np.where(speed > nc.v_max, preferred * (nc.v_max / np.maximum(speed, 1e-300)), preferred)
+            preferred = np.where(
+                speed > nc.v_max, preferred * (nc.v_max / np.maximum(speed, 1e-300)), preferred
+            )
             velocities = navigator.step(positions, velocities, preferred)
             positions = positions + velocities * nc.dt
             step_total += 1

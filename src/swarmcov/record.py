@@ -7,6 +7,7 @@ columns of ``metrics.csv``) is byte-identical for the same configuration and see
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import zipfile
@@ -18,10 +19,10 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .io import atomic_output_dir, write_json
+from .io import atomic_output_dir
 from .world import World
 
-__all__ = ["Result", "METRIC_COLUMNS", "save_npz"]
+__all__ = ["Result", "METRIC_COLUMNS", "npz_bytes", "write_files"]
 
 METRIC_COLUMNS = (
     "iteration",
@@ -41,16 +42,18 @@ METRIC_COLUMNS = (
 _INT_COLUMNS = {"iteration", "explorers", "arrived"}
 
 
-def save_npz(path: str | os.PathLike[str], **arrays: Any) -> None:
+def npz_bytes(**arrays: Any) -> bytes:
     """Like ``numpy.savez_compressed`` but with fixed zip timestamps, so equal data gives equal
     bytes."""
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(arrays):
             buf = io.BytesIO()
             np.lib.format.write_array(buf, np.asanyarray(arrays[name]), allow_pickle=False)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             zf.writestr(info, buf.getvalue())
+    return out.getvalue()
 
 
 def _fmt(value: float) -> str:
@@ -141,18 +144,17 @@ class Result:
             lines.append(f"{int(it)},{int(robot)},{_fmt(x)},{_fmt(y)},{_fmt(v)}")
         return "\n".join(lines) + "\n"
 
-    def save(self, directory: str | os.PathLike[str], *, snapshot: bool = True) -> Path:
-        """Write the run's files into ``directory`` (which must not exist or be empty),
-        atomically: on failure nothing is left behind."""
-        dest = Path(directory)
-        with atomic_output_dir(dest) as tmp:
-            (tmp / "config.toml").write_text(self.config.to_toml(), encoding="utf-8")
-            write_json(tmp / "summary.json", self.summary())
-            (tmp / "metrics.csv").write_text(self.metrics_csv(), encoding="utf-8")
-            (tmp / "measurements.csv").write_text(self.measurements_csv(), encoding="utf-8")
-            est = self.config.estimation
-            save_npz(
-                tmp / "posterior.npz",
+    def files(self, *, snapshot: bool = True) -> dict[str, bytes]:
+        """The run's files as ``name -> bytes`` (what :meth:`save` writes)."""
+        est = self.config.estimation
+        out = {
+            "config.toml": self.config.to_toml().encode(),
+            "summary.json": (
+                json.dumps(self.summary(), indent=2, sort_keys=True, allow_nan=False) + "\n"
+            ).encode(),
+            "metrics.csv": self.metrics_csv().encode(),
+            "measurements.csv": self.measurements_csv().encode(),
+            "posterior.npz": npz_bytes(
                 x=self.world.xs,
                 y=self.world.ys,
                 mean=self.posterior_mean,
@@ -162,9 +164,8 @@ class Result:
                 kernel=np.array(est.kernel),
                 scale=np.array(est.scale),
                 noise_variance=np.array(self.config.model_noise_variance),
-            )
-            save_npz(
-                tmp / "trajectory.npz",
+            ),
+            "trajectory.npz": npz_bytes(
                 positions=self.positions,
                 time=self.time,
                 iteration=self.iteration,
@@ -175,9 +176,26 @@ class Result:
                 obstacles=self.world.obstacles,
                 domain=np.array(self.world.domain),
                 **self.extras,
-            )
-            if snapshot:
-                from .viz import snapshot as draw_snapshot
+            ),
+        }
+        if snapshot:
+            from .viz import snapshot as draw_snapshot
 
-                draw_snapshot(self, tmp / "snapshot.png")
-        return dest
+            buf = io.BytesIO()
+            draw_snapshot(self, buf)
+            out["snapshot.png"] = buf.getvalue()
+        return out
+
+    def save(self, directory: str | os.PathLike[str], *, snapshot: bool = True) -> Path:
+        """Write the run's files into ``directory`` (which must not exist or be empty),
+        atomically: on failure nothing is left behind."""
+        return write_files(directory, self.files(snapshot=snapshot))
+
+
+def write_files(directory: str | os.PathLike[str], files: dict[str, bytes]) -> Path:
+    """Write ``name -> bytes`` into a new ``directory`` atomically."""
+    dest = Path(directory)
+    with atomic_output_dir(dest) as tmp:
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)
+    return dest

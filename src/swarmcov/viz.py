@@ -33,10 +33,14 @@ def _draw_world(ax, world, obstacles) -> None:
 
 def _draw_robots(ax, positions, radius, clearance) -> None:
     for k, (x, y) in enumerate(positions):
-        ax.add_patch(Circle((x, y), radius + clearance, fill=False, ec="tab:green", lw=0.8, zorder=5))
+        ax.add_patch(
+            Circle((x, y), radius + clearance, fill=False, ec="tab:green", lw=0.8, zorder=5)
+        )
         ax.add_patch(Circle((x, y), radius, color="tab:green", zorder=5))
         if len(positions) <= 32:
-            ax.annotate(str(k), (x, y), fontsize=6, ha="center", va="center", color="white", zorder=6)
+            ax.annotate(
+                str(k), (x, y), fontsize=6, ha="center", va="center", color="white", zorder=6
+            )
 
 
 def _voronoi_edges(world, labels) -> np.ndarray:
@@ -59,7 +63,16 @@ def snapshot(result: Result, path: str | os.PathLike[str]) -> None:
     im = ax.imshow(mean, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="viridis", zorder=1)
     fig.colorbar(im, ax=ax, label="estimated density phi_hat")
     edges = np.ma.masked_where(~_voronoi_edges(world, labels), np.ones(labels.shape))
-    ax.imshow(edges, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="gray_r", vmin=0, vmax=1.5, alpha=0.8, zorder=2)
+    ax.imshow(
+        edges,
+        origin="lower",
+        extent=(xmin, xmax, ymin, ymax),
+        cmap="gray_r",
+        vmin=0,
+        vmax=1.5,
+        alpha=0.8,
+        zorder=2,
+    )
     _draw_world(ax, world, world.obstacles)
     _draw_robots(ax, final, result.config.robots.radius, result.config.robots.clearance)
     s = result.summary()

@@ -140,9 +140,7 @@ class World:
         ``min(|p - o| - r_o - radius, distance to boundary - radius)``; negative means the disc
         enters an obstacle or leaves the domain. ``(q,)``.
         """
-        return (
-            np.minimum(self.obstacle_clearance(points), self.boundary_clearance(points)) - radius
-        )
+        return np.minimum(self.obstacle_clearance(points), self.boundary_clearance(points)) - radius
 
     # -------------------------------------------------------------- masks
     @cached_property
@@ -187,7 +185,7 @@ class World:
         return cache[key]
 
     def cell_index(self, points: np.ndarray) -> np.ndarray:
-        """Grid index ``(j, i)`` of the cell containing each point, clipped to the grid. ``(q, 2)``."""
+        """Grid index ``(j, i)`` of the cell holding each point, clipped to the grid, ``(q, 2)``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         i = np.floor((pts[:, 0] - self.domain[0]) / self.spacing).astype(int)
         j = np.floor((pts[:, 1] - self.domain[2]) / self.spacing).astype(int)
@@ -219,9 +217,7 @@ def pack_positions(
     nj = int(np.ceil(max(c[1] - ymin, ymax - c[1]) / row)) + 1
     ni = int(np.ceil(max(c[0] - xmin, xmax - c[0]) / pitch)) + 2
     j, i = np.meshgrid(np.arange(-nj, nj + 1), np.arange(-ni, ni + 1), indexing="ij")
-    pts = np.column_stack(
-        [(c[0] + (i + 0.5 * (j % 2)) * pitch).ravel(), (c[1] + j * row).ravel()]
-    )
+    pts = np.column_stack([(c[0] + (i + 0.5 * (j % 2)) * pitch).ravel(), (c[1] + j * row).ravel()])
     ok = (world.obstacle_clearance(pts) >= radius + clearance) & (
         world.boundary_clearance(pts) >= radius
     )
