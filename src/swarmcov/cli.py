@@ -138,6 +138,10 @@ def _parser() -> argparse.ArgumentParser:
     n.add_argument("--out", help="output directory")
     n.add_argument("--quiet", action="store_true", help="no progress bar")
     n.set_defaults(func=_cmd_navigate)
+
+    from .sweep import add_commands as add_sweep_commands
+
+    add_sweep_commands(sub)
     return p
 
 
