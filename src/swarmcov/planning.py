@@ -1,0 +1,546 @@
+"""Planning: line of sight, A* on the grid of reachable cells, string pulling, route following.
+
+This is the stage of the paper's Algorithms 2 and 3 (method notes, section 5):
+
+- :func:`segment_clear` is the intended line-of-sight test of Algorithm 2: the straight segment
+  from a robot to its goal is clear when it keeps a distance ``>= r_o + margin`` from *every*
+  obstacle centre (distance to the segment, not to the infinite line). The mission uses
+  ``margin = r + c``.
+- :class:`GridPlanner` holds the 8-connected graph of the reachable cells of a
+  :class:`~swarmcov.world.World` (obstacles inflated by ``r + c``, boundary by ``r``), plans
+  A* paths reduced to line-of-sight waypoints, moves goals that no path reaches to the nearest
+  reachable cell of the robot's own component, and gives geodesic distances for the partition.
+- :func:`advance` and :func:`current_targets` follow the waypoint routes during navigation.
+
+Shapes: points ``(n, 2)``, obstacles ``(m, 3)`` of ``(x, y, radius)``, flat cell indices
+``k = j * nx + i`` of the world's ``(ny, nx)`` grid.
+
+Graph edges. Two 8-neighbouring reachable cells are joined when (a) for a diagonal move both
+orthogonal neighbours are reachable too (no corner cutting) and (b) the segment between the two
+cell centres is clear with margin ``r + c``. Condition (b) rarely removes an edge (an inflated
+obstacle can bulge between two reachable centres by at most ``h^2 / (8 R)`` for a step ``h``),
+but with it every step of an A* path is itself in line of sight, so string pulling always makes
+progress and every waypoint pair it returns is in line of sight. Because of (a) and (b) the
+planner computes its own connected components (:attr:`GridPlanner.labels`) from the graph; they
+coincide with :meth:`World.components` except where those join cells only through a cut corner
+or a bulging obstacle.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from .errors import ConfigError
+from .world import World
+
+__all__ = [
+    "GridPlanner",
+    "advance",
+    "current_targets",
+    "line_of_sight",
+    "segment_clear",
+]
+
+# Distances equal to the required clearance up to round-off count as clear: a segment that
+# touches the inflated obstacle tangentially is not blocked.
+_GEOM_TOL = 1e-12
+
+# Number of nearest reachable cells examined when anchoring a point to the grid; the cell
+# containing the point and its 8 neighbours.
+_ANCHOR_CANDIDATES = 9
+
+_SQRT2 = math.sqrt(2.0)
+
+
+# --------------------------------------------------------------------------- line of sight
+def segment_clear(
+    starts: np.ndarray, goals: np.ndarray, obstacles: np.ndarray, margin: float
+) -> np.ndarray:
+    """Whether each straight segment ``starts[k] -> goals[k]`` keeps clear of every obstacle.
+
+    A segment is clear when its distance to every obstacle centre is ``>= r_o + margin``
+    (point-to-segment distance; a degenerate segment ``start == goal`` is the point itself).
+
+    Parameters
+    ----------
+    starts, goals:
+        ``(n, 2)`` (a single ``(2,)`` point broadcasts against the other).
+    obstacles:
+        ``(m, 3)`` of ``(x, y, radius)``.
+    margin:
+        Extra distance on top of each obstacle radius, e.g. ``r + c``.
+
+    Returns
+    -------
+    ``(n,)`` boolean.
+    """
+    a = np.atleast_2d(np.asarray(starts, dtype=float))
+    b = np.atleast_2d(np.asarray(goals, dtype=float))
+    if a.shape[-1] != 2 or b.shape[-1] != 2 or a.ndim != 2 or b.ndim != 2:
+        raise ValueError(
+            f"segment_clear: starts and goals must be (n, 2), got {a.shape}, {b.shape}"
+        )
+    a, b = np.broadcast_arrays(a, b)
+    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    if len(obs) == 0:
+        return np.ones(len(a), dtype=bool)
+    d = b - a  # (n, 2)
+    dd = np.einsum("ij,ij->i", d, d)  # (n,)
+    rel = obs[None, :, :2] - a[:, None, :]  # (n, m, 2)
+    proj = np.einsum("nmk,nk->nm", rel, d)
+    safe_dd = np.where(dd > 0.0, dd, 1.0)
+    t = np.where(dd[:, None] > 0.0, np.clip(proj / safe_dd[:, None], 0.0, 1.0), 0.0)
+    closest = rel - t[:, :, None] * d[:, None, :]  # obstacle centre minus nearest segment point
+    dist = np.sqrt(np.einsum("nmk,nmk->nm", closest, closest))
+    need = obs[None, :, 2] + float(margin)
+    return np.all(dist >= need - _GEOM_TOL * np.maximum(1.0, need), axis=1)
+
+
+def line_of_sight(p: np.ndarray, goal: np.ndarray, obstacles: np.ndarray, margin: float) -> bool:
+    """Scalar :func:`segment_clear`: whether the segment ``p -> goal`` is clear."""
+    return bool(
+        segment_clear(
+            np.asarray(p, dtype=float).reshape(1, 2),
+            np.asarray(goal, dtype=float).reshape(1, 2),
+            obstacles,
+            margin,
+        )[0]
+    )
+
+
+# --------------------------------------------------------------------------- grid planner
+class GridPlanner:
+    """A* planner on the 8-connected grid of cells reachable by robots of ``radius``.
+
+    Parameters
+    ----------
+    world:
+        The domain, grid and obstacles.
+    radius, clearance:
+        Robot radius ``r`` and planning clearance ``c``; reachable cells are
+        ``world.reachable(radius, clearance)`` and line of sight uses margin ``r + c``.
+
+    Attributes
+    ----------
+    reachable: ``(ny, nx)`` bool, the reachable cells.
+    graph: ``scipy.sparse.csr_matrix`` ``(ny*nx, ny*nx)``, symmetric edge weights ``spacing`` and
+        ``spacing * sqrt(2)``.
+    labels: ``(ny, nx)`` int, connected components of ``graph`` among reachable cells, numbered
+        from 1 in C order of their first cell; 0 marks unreachable cells.
+    margin: ``r + c``.
+    """
+
+    def __init__(self, world: World, radius: float, clearance: float) -> None:
+        if not (np.isfinite(radius) and radius >= 0):
+            raise ConfigError(f"planner radius: must be finite and >= 0, got {radius}")
+        if not (np.isfinite(clearance) and clearance >= 0):
+            raise ConfigError(f"planner clearance: must be finite and >= 0, got {clearance}")
+        self.world = world
+        self.radius = float(radius)
+        self.clearance = float(clearance)
+        self.margin = self.radius + self.clearance
+        self.reachable = world.reachable(self.radius, self.clearance)
+        self._reach_flat = self.reachable.ravel()
+        self._reach_idx = np.flatnonzero(self._reach_flat)
+        if len(self._reach_idx) == 0:
+            raise ConfigError(
+                f"world: no grid cell is reachable by a robot of radius {radius} with "
+                f"clearance {clearance}"
+            )
+        self.graph = self._build_graph()
+        self.labels = self._label_components()
+        self._reach_tree = cKDTree(world.centres[self._reach_idx])
+        self._comp_trees: dict[int, tuple[cKDTree, np.ndarray]] = {}
+        self._comp_nearest: dict[int, np.ndarray] = {}
+        g = self.graph
+        self._adj_ptr = g.indptr.tolist()
+        self._adj_idx = g.indices.tolist()
+        self._adj_w = g.data.tolist()
+
+    # ------------------------------------------------------------ construction
+    def _build_graph(self) -> sparse.csr_matrix:
+        w = self.world
+        ny, nx = w.shape
+        reach = self.reachable
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        wts: list[np.ndarray] = []
+        # forward offsets (dj, di); the reverse edges come from symmetry
+        for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            j0, j1 = 0, ny - dj
+            i0, i1 = max(0, -di), nx - max(0, di)
+            src = reach[j0:j1, i0:i1]
+            dst = reach[j0 + dj : j1 + dj, i0 + di : i1 + di]
+            ok = src & dst
+            if dj != 0 and di != 0:
+                # both orthogonal neighbours: (j, i + di) and (j + dj, i)
+                ok &= reach[j0:j1, i0 + di : i1 + di] & reach[j0 + dj : j1 + dj, i0:i1]
+            a = idx[j0:j1, i0:i1][ok]
+            b = idx[j0 + dj : j1 + dj, i0 + di : i1 + di][ok]
+            if len(a):
+                clear = segment_clear(w.centres[a], w.centres[b], w.obstacles, self.margin)
+                a, b = a[clear], b[clear]
+            step = w.spacing * (_SQRT2 if (dj != 0 and di != 0) else 1.0)
+            rows += [a, b]
+            cols += [b, a]
+            wts += [np.full(len(a), step), np.full(len(a), step)]
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        return sparse.csr_matrix((np.concatenate(wts), (r, c)), shape=(ny * nx, ny * nx))
+
+    def _label_components(self) -> np.ndarray:
+        _, raw = csgraph.connected_components(self.graph, directed=False)
+        raw_reach = raw[self._reach_idx]
+        # renumber from 1 in order of first appearance (C order), 0 for unreachable cells
+        _, first = np.unique(raw_reach, return_index=True)
+        order = np.argsort(first)
+        new_of_raw = np.zeros(raw.max() + 1, dtype=int)
+        new_of_raw[raw_reach[first[order]]] = np.arange(1, len(order) + 1)
+        labels = np.zeros(self.world.ny * self.world.nx, dtype=int)
+        labels[self._reach_idx] = new_of_raw[raw_reach]
+        labels = labels.reshape(self.world.shape)
+        labels.setflags(write=False)
+        return labels
+
+    def _component_tree(self, label: int) -> tuple[cKDTree, np.ndarray]:
+        if label not in self._comp_trees:
+            cells = np.flatnonzero(self.labels.ravel() == label)
+            if len(cells) == 0:
+                raise ValueError(f"no component with label {label}")
+            self._comp_trees[label] = (cKDTree(self.world.centres[cells]), cells)
+        return self._comp_trees[label]
+
+    # ------------------------------------------------------------ anchoring
+    def _anchor(self, points: np.ndarray, label: np.ndarray | None = None) -> np.ndarray:
+        """Flat index of the reachable cell each point is anchored to, ``(n,)``.
+
+        The nearest reachable cell (restricted to component ``label[k]`` when given) that is in
+        line of sight of the point with margin ``r + c``; else one in line of sight with margin
+        ``r`` (a robot may stand closer than ``r + c`` to an obstacle); else the nearest.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        n = len(pts)
+        out = np.empty(n, dtype=int)
+        if n == 0:
+            return out
+        groups: list[tuple[np.ndarray, cKDTree, np.ndarray]]
+        if label is None:
+            groups = [(np.arange(n), self._reach_tree, self._reach_idx)]
+        else:
+            lab = np.asarray(label, dtype=int).reshape(n)
+            groups = [
+                (np.flatnonzero(lab == v), *self._component_tree(int(v))) for v in np.unique(lab)
+            ]
+        for rows, tree, cells in groups:
+            k = min(_ANCHOR_CANDIDATES, len(cells))
+            _, nn = tree.query(pts[rows], k=k)
+            cand = cells[np.asarray(nn).reshape(len(rows), k)]  # (g, k), nearest first
+            p_rep = np.repeat(pts[rows], k, axis=0)
+            c_pts = self.world.centres[cand.ravel()]
+            choice = np.zeros(len(rows), dtype=int)
+            done = np.zeros(len(rows), dtype=bool)
+            for m in (self.margin, self.radius):
+                vis = segment_clear(p_rep, c_pts, self.world.obstacles, m).reshape(len(rows), k)
+                has = vis.any(axis=1) & ~done
+                choice[has] = np.argmax(vis[has], axis=1)
+                done |= has
+            out[rows] = cand[np.arange(len(rows)), choice]
+        return out
+
+    def component_of(self, point: np.ndarray) -> int:
+        """Component label (>= 1) of the reachable cell ``point`` is anchored to.
+
+        That is the cell the robot stands on when it is reachable and in line of sight, else
+        the nearest reachable cell in line of sight, else the nearest reachable cell.
+        """
+        return int(self.components_of(np.asarray(point, dtype=float).reshape(1, 2))[0])
+
+    def components_of(self, points: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`component_of`, ``(n,)`` int."""
+        return self.labels.ravel()[self._anchor(points)]
+
+    def standable(self, points: np.ndarray) -> np.ndarray:
+        """Whether a robot centred at each point keeps ``r + c`` from obstacles and ``r`` from
+        the boundary, ``(n,)`` bool (the pointwise version of ``world.reachable``)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        return (self.world.obstacle_clearance(pts) >= self.margin) & (
+            self.world.boundary_clearance(pts) >= self.radius
+        )
+
+    # ------------------------------------------------------------ goals
+    def resolve_goal(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The goal itself when it is reachable from ``start``, else the centre of the nearest
+        reachable cell of the start's component. ``(2,)``.
+
+        A goal is reachable from ``start`` when a robot can stand on it (:meth:`standable`)
+        and it belongs to the same component (:meth:`component_of`). Goals inside an inflated
+        obstacle, outside the domain or in another component are moved.
+        """
+        s = np.asarray(start, dtype=float).reshape(1, 2)
+        g = np.asarray(goal, dtype=float).reshape(1, 2)
+        return self.resolve_goals(s, g)[0]
+
+    def resolve_goals(self, starts: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`resolve_goal`, ``(n, 2)``."""
+        s = np.asarray(starts, dtype=float).reshape(-1, 2)
+        g = np.array(goals, dtype=float).reshape(-1, 2)
+        if len(s) != len(g):
+            raise ValueError(f"resolve_goals: {len(s)} starts but {len(g)} goals")
+        comp = self.components_of(s)
+        ok = self.standable(g) & (self.components_of(g) == comp)
+        for v in np.unique(comp[~ok]):
+            rows = np.flatnonzero(~ok & (comp == v))
+            tree, cells = self._component_tree(int(v))
+            _, nn = tree.query(g[rows])
+            g[rows] = self.world.centres[cells[np.asarray(nn)]]
+        return g
+
+    # ------------------------------------------------------------ search
+    def astar(self, start_cell: int, goal_cell: int) -> list[int] | None:
+        """Shortest 8-connected path of flat cell indices from ``start_cell`` to ``goal_cell``.
+
+        A* with the octile heuristic on :attr:`graph`. Returns ``None`` when ``goal_cell`` is
+        not reachable from ``start_cell`` (or either is not a reachable cell).
+        """
+        n_cells = self.world.nx * self.world.ny
+        s, t = int(start_cell), int(goal_cell)
+        if not (0 <= s < n_cells and 0 <= t < n_cells):
+            raise ValueError(f"astar: cell indices must be in [0, {n_cells}), got {s}, {t}")
+        if not (self._reach_flat[s] and self._reach_flat[t]):
+            return None
+        if self.labels.flat[s] != self.labels.flat[t]:
+            return None
+        nx = self.world.nx
+        h_step = self.world.spacing
+        diag_extra = (_SQRT2 - 2.0) * h_step
+        tj, ti = divmod(t, nx)
+
+        def heuristic(k: int) -> float:
+            j, i = divmod(k, nx)
+            dx = abs(i - ti)
+            dy = abs(j - tj)
+            return h_step * (dx + dy) + diag_extra * min(dx, dy)
+
+        ptr, nbr, wt = self._adj_ptr, self._adj_idx, self._adj_w
+        g_cost = {s: 0.0}
+        parent = {s: -1}
+        closed: set[int] = set()
+        heap = [(heuristic(s), 0.0, s)]
+        while heap:
+            _, g_u, u = heapq.heappop(heap)
+            if u in closed:
+                continue
+            if u == t:
+                path = [u]
+                while parent[path[-1]] >= 0:
+                    path.append(parent[path[-1]])
+                return path[::-1]
+            closed.add(u)
+            for e in range(ptr[u], ptr[u + 1]):
+                v = nbr[e]
+                if v in closed:
+                    continue
+                g_v = g_u + wt[e]
+                if g_v < g_cost.get(v, math.inf):
+                    g_cost[v] = g_v
+                    parent[v] = u
+                    heapq.heappush(heap, (g_v + heuristic(v), g_v, v))
+        return None
+
+    def path_cost(self, path: Sequence[int]) -> float:
+        """Sum of the edge weights along a cell path; raises if two cells are not adjacent."""
+        p = np.asarray(path, dtype=int)
+        if len(p) < 2:
+            return 0.0
+        w = np.asarray(self.graph[p[:-1], p[1:]]).ravel()
+        if np.any(w <= 0):
+            raise ValueError("path_cost: consecutive cells are not joined by a graph edge")
+        return float(w.sum())
+
+    # ------------------------------------------------------------ planning
+    def _string_pull(self, start: np.ndarray, seq: np.ndarray) -> np.ndarray:
+        """Reduce ``seq`` (cell centres then the goal, ``(L, 2)``) to the points where the line
+        of sight from the last waypoint breaks, starting at ``start``; ends with ``seq[-1]``."""
+        obstacles = self.world.obstacles
+        last = len(seq) - 1
+        anchor = start
+        pos = 0
+        out: list[np.ndarray] = []
+        while True:
+            vis = segment_clear(anchor[None, :], seq[pos:], obstacles, self.margin)
+            if not vis[0]:
+                w = pos  # only possible for start -> first cell or last cell -> goal
+            elif vis.all():
+                w = last
+            else:
+                w = pos + int(np.argmin(vis)) - 1
+            out.append(seq[w])
+            if w == last:
+                return np.asarray(out)
+            anchor = seq[w]
+            pos = w + 1
+
+    def plan(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Waypoints ``(k, 2)`` from ``start`` to the (resolved) goal.
+
+        The goal is first moved by :meth:`resolve_goal` (unchanged when reachable). If the
+        straight segment is clear with margin ``r + c`` the route is ``[goal]``. Otherwise A*
+        runs from the start's anchor cell (:meth:`component_of`) to the goal's anchor cell in
+        the same component, and the path is string-pulled to the cell centres where the line of
+        sight breaks, ending with the exact goal.
+        """
+        return self.plan_many(
+            np.asarray(start, dtype=float).reshape(1, 2),
+            np.asarray(goal, dtype=float).reshape(1, 2),
+        )[0]
+
+    def plan_many(self, starts: np.ndarray, goals: np.ndarray) -> list[np.ndarray]:
+        """:meth:`plan` for ``n`` robots; the line-of-sight test is vectorised and A* runs only
+        for blocked robots. Returns a list of ``(k_i, 2)`` arrays."""
+        s = np.asarray(starts, dtype=float).reshape(-1, 2)
+        g = self.resolve_goals(s, goals)
+        clear = segment_clear(s, g, self.world.obstacles, self.margin)
+        routes: list[np.ndarray] = [g[k : k + 1].copy() for k in range(len(s))]
+        blocked = np.flatnonzero(~clear)
+        if len(blocked) == 0:
+            return routes
+        s_cells = self._anchor(s[blocked])
+        comp = self.labels.ravel()[s_cells]
+        g_cells = self._anchor(g[blocked], comp)
+        centres = self.world.centres
+        for k, sc, gc in zip(blocked, s_cells, g_cells, strict=True):
+            path = self.astar(int(sc), int(gc))
+            if path is None:  # cannot happen: both cells are in the same component
+                raise RuntimeError(f"no path between cells {sc} and {gc} of one component")
+            seq = np.vstack([centres[path], g[k]])
+            routes[k] = self._string_pull(s[k], seq)
+        return routes
+
+    # ------------------------------------------------------------ geodesics
+    def geodesic(self, sources: np.ndarray) -> np.ndarray:
+        """Shortest-path distances through reachable cells from each source cell, ``(s, ny*nx)``.
+
+        ``sources`` are flat indices of reachable cells. Entries are ``inf`` for cells that are
+        not reachable or lie in another component.
+        """
+        src = self._check_sources(sources)
+        if len(src) == 0:
+            return np.zeros((0, self.world.nx * self.world.ny))
+        return np.atleast_2d(csgraph.dijkstra(self.graph, directed=True, indices=src))
+
+    def geodesic_to_cells(self, sources: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Distances from each source cell to each target cell, ``(s, t)``, all finite.
+
+        For a target ``c`` in the source's component this is the geodesic distance. For any
+        other target (free but not reachable, an obstacle cell, or in another component) it is
+        ``d(q, c') + |c' - c|`` with ``c'`` the reachable cell of the source's component nearest
+        to ``c`` (Euclidean).
+        """
+        src = self._check_sources(sources)
+        tgt = np.asarray(cells, dtype=int).ravel()
+        n_cells = self.world.nx * self.world.ny
+        if np.any((tgt < 0) | (tgt >= n_cells)):
+            raise ValueError(f"geodesic_to_cells: cell indices must be in [0, {n_cells})")
+        out = np.empty((len(src), len(tgt)))
+        if len(src) == 0 or len(tgt) == 0:
+            return out
+        dist = self.geodesic(src)
+        comp = self.labels.ravel()[src]
+        centres = self.world.centres
+        for v in np.unique(comp):
+            rows = np.flatnonzero(comp == v)
+            near = self._nearest_in_component(int(v))[tgt]
+            extra = np.linalg.norm(centres[near] - centres[tgt], axis=1)
+            out[rows] = dist[rows][:, near] + extra[None, :]
+        return out
+
+    def _nearest_in_component(self, label: int) -> np.ndarray:
+        """For every grid cell, the flat index of the nearest reachable cell of component
+        ``label`` (itself for its own cells), ``(ny*nx,)``."""
+        if label not in self._comp_nearest:
+            tree, cells = self._component_tree(label)
+            _, nn = tree.query(self.world.centres)
+            near = cells[np.asarray(nn)]
+            own = self.labels.ravel() == label
+            near[own] = np.flatnonzero(own)
+            self._comp_nearest[label] = near
+        return self._comp_nearest[label]
+
+    def _check_sources(self, sources: np.ndarray) -> np.ndarray:
+        src = np.asarray(sources, dtype=int).ravel()
+        n_cells = self.world.nx * self.world.ny
+        if np.any((src < 0) | (src >= n_cells)):
+            raise ValueError(f"geodesic: source indices must be in [0, {n_cells})")
+        bad = src[~self._reach_flat[src]]
+        if len(bad):
+            raise ValueError(f"geodesic: source cells {bad.tolist()} are not reachable")
+        return src
+
+
+# --------------------------------------------------------------------------- route following
+def _pad_routes(routes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    lengths = np.array([len(r) for r in routes], dtype=int)
+    if np.any(lengths < 1):
+        raise ValueError("routes: every route needs at least one waypoint (its goal)")
+    n = len(routes)
+    kmax = int(lengths.max()) if n else 1
+    pad = np.zeros((n, kmax, 2))
+    for k, r in enumerate(routes):
+        rr = np.asarray(r, dtype=float).reshape(-1, 2)
+        pad[k, : len(rr)] = rr
+        pad[k, len(rr) :] = rr[-1]
+    return pad, lengths
+
+
+def current_targets(routes: Sequence[np.ndarray], index: np.ndarray) -> np.ndarray:
+    """The current waypoint of every robot, ``routes[k][index[k]]``, ``(n, 2)``."""
+    pad, lengths = _pad_routes(routes)
+    idx = np.asarray(index, dtype=int).reshape(len(routes))
+    if np.any((idx < 0) | (idx >= lengths)):
+        raise ValueError("current_targets: index out of range of its route")
+    return pad[np.arange(len(routes)), idx]
+
+
+def advance(
+    positions: np.ndarray,
+    routes: Sequence[np.ndarray],
+    index: np.ndarray,
+    delta: float,
+    obstacles: np.ndarray,
+    margin: float,
+) -> np.ndarray:
+    """Move each robot's waypoint index past the subgoals it has passed, ``(n,)`` int.
+
+    A subgoal is passed when the robot is within ``delta`` of it or when the next waypoint is
+    in line of sight (:func:`segment_clear` with ``margin``). Several subgoals may be passed in
+    one call. The last waypoint (the goal) is never passed.
+    """
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    n = len(pos)
+    if len(routes) != n:
+        raise ValueError(f"advance: {n} positions but {len(routes)} routes")
+    pad, lengths = _pad_routes(routes)
+    idx = np.array(index, dtype=int).reshape(n)
+    if np.any((idx < 0) | (idx >= lengths)):
+        raise ValueError("advance: index out of range of its route")
+    rows = np.arange(n)
+    while True:
+        active = idx < lengths - 1
+        if not active.any():
+            return idx
+        a = rows[active]
+        cur = pad[a, idx[a]]
+        nxt = pad[a, idx[a] + 1]
+        passed = np.linalg.norm(pos[a] - cur, axis=1) <= delta
+        passed |= segment_clear(pos[a], nxt, obstacles, margin)
+        if not passed.any():
+            return idx
+        idx[a[passed]] += 1
