@@ -1,0 +1,530 @@
+"""Estimation stage: Gaussian Process regression of the sensory function.
+
+The prior is a zero-mean Gaussian Process with unit prior variance ``k(x, x) = 1`` and one of
+two kernels (method notes, section 1):
+
+- ``"gaussian"`` (default): ``k(a, b) = exp(-|a - b|^2 / scale)``;
+- ``"exponential"`` (the paper's literal formula): ``k(a, b) = exp(-|a - b| / scale)``.
+
+Measurements carry independent Gaussian noise of variance ``noise_variance`` (section 2).
+
+Estimators follow the :class:`Estimator` protocol and are registered by name in
+:data:`ESTIMATORS`:
+
+- ``"exact"`` (:class:`GaussianProcess`): exact GP regression on every measurement. The Cholesky
+  factor of ``K + s^2 I`` is extended by a block update when measurements arrive, never refitted.
+- ``"cells"`` (:class:`CellGaussianProcess`): measurements are snapped to the nearest point of the
+  attached grid and kept as per-cell sufficient statistics, so the linear system is bounded by
+  the number of distinct visited cells whatever the number of measurements. Its posterior is
+  exactly that of the exact GP on the snapped measurements.
+
+Both keep the posterior on a fixed grid (``attach_grid``) up to date incrementally: with
+``V = L^{-1} K(X, grid)`` stored, ``m_new`` new measurements cost ``O(m_new * m * q)`` for the grid
+rather than ``O(m^2 q)``.
+
+Shapes: points ``(m, 2)``, values ``(m,)``, predictions ``(q,)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from scipy.linalg import cholesky, solve_triangular
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from .errors import ConfigError
+
+__all__ = [
+    "ESTIMATORS",
+    "KERNELS",
+    "CellGaussianProcess",
+    "Estimator",
+    "GaussianProcess",
+    "kernel_matrix",
+    "make_estimator",
+]
+
+KERNELS: tuple[str, ...] = ("gaussian", "exponential")
+"""Names of the available kernels."""
+
+PRIOR_VARIANCE = 1.0
+"""``k(x, x)`` for every kernel: the prior variance of the field at any point."""
+
+# Row blocks of the Cholesky factor are merged (binary-counter style) up to this many rows, so a
+# forward substitution loops over O(m / _MERGE_ROWS + log m) blocks however small the batches.
+_MERGE_ROWS = 1024
+
+
+# --------------------------------------------------------------------------- validation
+def _check_kernel(kind: object, scale: object) -> tuple[str, float]:
+    if kind not in KERNELS:
+        allowed = ", ".join(repr(k) for k in KERNELS)
+        raise ConfigError(f"estimation.kernel: must be one of {allowed}, got {kind!r}")
+    try:
+        s = float(scale)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigError(f"estimation.scale: must be a number > 0, got {scale!r}") from None
+    if not (np.isfinite(s) and s > 0):
+        raise ConfigError(f"estimation.scale: must be finite and > 0, got {scale!r}")
+    return str(kind), s
+
+
+def _check_noise(noise_variance: object) -> float:
+    try:
+        s2 = float(noise_variance)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"estimation.noise_variance: must be a number > 0, got {noise_variance!r}"
+        ) from None
+    if not (np.isfinite(s2) and s2 > 0):
+        raise ConfigError(
+            f"estimation.noise_variance: must be finite and > 0, got {noise_variance!r}"
+        )
+    return s2
+
+
+def _as_points(points: object, name: str = "points") -> np.ndarray:
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"{name}: must have shape (m, 2), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError(f"{name}: values must be finite")
+    return pts
+
+
+def _as_values(values: object, m: int) -> np.ndarray:
+    vals = np.asarray(values, dtype=float)
+    if vals.ndim != 1 or vals.shape[0] != m:
+        raise ValueError(f"values: must have shape ({m},) to match points, got {vals.shape}")
+    if not np.all(np.isfinite(vals)):
+        raise ValueError("values: must be finite")
+    return vals
+
+
+# ----------------------------------------------------------------------------- kernels
+def kernel_matrix(kind: str, scale: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Kernel matrix ``k(a_i, b_j)``, ``(p, q)`` for points ``a`` ``(p, 2)`` and ``b`` ``(q, 2)``.
+
+    ``kind`` is ``"gaussian"`` (``exp(-|a-b|^2 / scale)``) or ``"exponential"``
+    (``exp(-|a-b| / scale)``); ``scale`` must be > 0.
+    """
+    kind, scale = _check_kernel(kind, scale)
+    a = _as_points(a, "a")
+    b = _as_points(b, "b")
+    return _kernel(kind, scale, a, b)
+
+
+def _kernel(kind: str, scale: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    if kind == "gaussian":
+        d = cdist(a, b, "sqeuclidean")
+    else:
+        d = cdist(a, b, "euclidean")
+    d *= -1.0 / scale
+    return np.exp(d, out=d)
+
+
+# ------------------------------------------------------------------- incremental factor
+class _Growing:
+    """A row-growable 2-D buffer: ``view`` is the first ``n`` rows, C-contiguous."""
+
+    def __init__(self, ncols: int) -> None:
+        self._buf = np.empty((0, ncols))
+        self.n = 0
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._buf[: self.n]
+
+    def append(self, rows: np.ndarray) -> None:
+        need = self.n + rows.shape[0]
+        if need > self._buf.shape[0]:
+            cap = max(need, 2 * self._buf.shape[0], 64)
+            buf = np.empty((cap, self._buf.shape[1]))
+            buf[: self.n] = self._buf[: self.n]
+            self._buf = buf
+        self._buf[self.n : need] = rows
+        self.n = need
+
+
+class _Factor:
+    """Incremental Cholesky factor ``L`` of ``K(X, X) + diag(noise)`` and ``w = L^{-1} y``.
+
+    ``L`` is kept as row blocks ``(start, stop, off, diag)``: rows ``start:stop`` of ``L`` are
+    ``[off, diag, 0]`` with ``off`` ``(n, start)`` and the lower triangle ``diag`` ``(n, n)``.
+    Extending by a block of rows never touches the earlier rows, and no copy of the whole factor
+    is made. With a grid attached, ``V = L^{-1} K(X, grid)`` is extended row-wise too, with the
+    running column sums ``V^T w`` (posterior mean) and ``sum(V^2, 0)`` (variance reduction).
+    """
+
+    def __init__(self, kind: str, scale: float) -> None:
+        self.kind = kind
+        self.scale = scale
+        self.x = np.empty((0, 2))
+        self.y = np.empty(0)
+        self.noise = np.empty(0)
+        self.w = np.empty(0)
+        self.blocks: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        self.grid: np.ndarray | None = None
+        self._v: _Growing | None = None
+        self._gmean = np.empty(0)
+        self._gsumsq = np.empty(0)
+
+    @property
+    def m(self) -> int:
+        return self.x.shape[0]
+
+    def k(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _kernel(self.kind, self.scale, a, b)
+
+    def forward_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``L^{-1} rhs`` for ``rhs`` ``(m, k)``, block by block."""
+        z = np.empty_like(rhs)
+        for start, stop, off, diag in self.blocks:
+            r = rhs[start:stop]
+            if start:
+                r = r - off @ z[:start]
+            z[start:stop] = solve_triangular(diag, r, lower=True, check_finite=False)
+        return z
+
+    def dense(self) -> np.ndarray:
+        out = np.zeros((self.m, self.m))
+        for start, stop, off, diag in self.blocks:
+            out[start:stop, :start] = off
+            out[start:stop, start:stop] = diag
+        return out
+
+    def extend(self, x: np.ndarray, y: np.ndarray, noise: np.ndarray) -> None:
+        """Append observations ``y`` at ``x`` with per-observation noise variances ``noise``."""
+        n = x.shape[0]
+        if n == 0:
+            return
+        m = self.m
+        k22 = self.k(x, x)
+        k22[np.diag_indices(n)] += noise
+        if m:
+            bt = self.forward_solve(self.k(self.x, x))  # (m, n): L11 B^T = K12
+            b = bt.T
+            s = k22 - b @ bt
+            r = y - b @ self.w
+        else:
+            b = np.empty((n, 0))
+            s, r = k22, y
+        try:
+            l22 = cholesky(s, lower=True, check_finite=False)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(
+                "estimation: the kernel matrix of the new points is numerically singular; "
+                f"increase noise_variance (per-point noise min {noise.min():g})"
+            ) from exc
+        w2 = solve_triangular(l22, r, lower=True, check_finite=False)
+        if self._v is not None:
+            assert self.grid is not None
+            kg = self.k(x, self.grid)
+            if m:
+                kg -= b @ self._v.view
+            v2 = solve_triangular(l22, kg, lower=True, check_finite=False)
+        # commit (nothing above modified state, so a failure leaves the factor intact)
+        self.blocks.append((m, m + n, np.ascontiguousarray(b), l22))
+        self._merge_tail()
+        self.x = np.concatenate([self.x, x])
+        self.y = np.concatenate([self.y, y])
+        self.noise = np.concatenate([self.noise, noise])
+        self.w = np.concatenate([self.w, w2])
+        if self._v is not None:
+            self._v.append(v2)
+            self._gmean += v2.T @ w2
+            self._gsumsq += np.einsum("ij,ij->j", v2, v2)
+
+    def _merge_tail(self) -> None:
+        while len(self.blocks) >= 2:
+            s1, e1, off1, d1 = self.blocks[-2]
+            s2, e2, off2, d2 = self.blocks[-1]
+            n1, n2 = e1 - s1, e2 - s2
+            if n1 > n2 or n1 + n2 > _MERGE_ROWS:
+                return
+            off = np.concatenate([off1, off2[:, :s1]])
+            diag = np.zeros((n1 + n2, n1 + n2))
+            diag[:n1, :n1] = d1
+            diag[n1:, :n1] = off2[:, s1:]
+            diag[n1:, n1:] = d2
+            self.blocks[-2:] = [(s1, e2, off, diag)]
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = points.shape[0]
+        if self.m == 0:
+            return np.zeros(q), np.full(q, PRIOR_VARIANCE)
+        v = self.forward_solve(self.k(self.x, points))
+        mean = v.T @ self.w
+        var = PRIOR_VARIANCE - np.einsum("ij,ij->j", v, v)
+        return mean, np.maximum(var, 0.0, out=var)
+
+    def attach_grid(self, grid: np.ndarray) -> None:
+        q = grid.shape[0]
+        v = _Growing(q)
+        if self.m:
+            v.append(self.forward_solve(self.k(self.x, grid)))
+        self.grid = grid.copy()
+        self.grid.setflags(write=False)
+        self._v = v
+        self._gmean = v.view.T @ self.w
+        self._gsumsq = np.einsum("ij,ij->j", v.view, v.view)
+
+    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._v is None:
+            raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
+        var = PRIOR_VARIANCE - self._gsumsq
+        return self._gmean.copy(), np.maximum(var, 0.0, out=var)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+# ---------------------------------------------------------------------------- protocol
+@runtime_checkable
+class Estimator(Protocol):
+    """What the mission needs from an estimator of the sensory function.
+
+    ``add`` takes measurements ``points`` ``(m, 2)`` with ``values`` ``(m,)``; ``predict`` returns
+    posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``. ``attach_grid`` fixes a grid
+    ``(q, 2)`` whose posterior ``grid_mean_variance`` keeps up to date as data arrive.
+    """
+
+    @property
+    def n_points(self) -> int: ...
+
+    def add(self, points: np.ndarray, values: np.ndarray) -> None: ...
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def attach_grid(self, grid: np.ndarray) -> None: ...
+
+    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+# ------------------------------------------------------------------------- exact GP
+class GaussianProcess:
+    """Exact Gaussian Process regression, updated incrementally.
+
+    Parameters
+    ----------
+    kernel:
+        ``"gaussian"`` (default) or ``"exponential"``.
+    scale:
+        Kernel scale (``0.04``: the paper's, kernel std 0.2 for the Gaussian form).
+    noise_variance:
+        Measurement noise variance ``s^2 > 0`` (method notes, section 2).
+
+    Attributes (learned, read-only views)
+    -------------------------------------
+    points_ ``(m, 2)``, values_ ``(m,)``, L_ ``(m, m)`` (assembled on access: the Cholesky factor
+    of ``K + s^2 I``), w_ ``(m,)`` (``L^{-1} y``).
+    """
+
+    def __init__(
+        self, kernel: str = "gaussian", scale: float = 0.04, noise_variance: float = 0.01
+    ) -> None:
+        self.kernel, self.scale = _check_kernel(kernel, scale)
+        self.noise_variance = _check_noise(noise_variance)
+        self._f = _Factor(self.kernel, self.scale)
+
+    def __repr__(self) -> str:
+        return (
+            f"GaussianProcess(kernel={self.kernel!r}, scale={self.scale!r}, "
+            f"noise_variance={self.noise_variance!r}, n_points={self.n_points})"
+        )
+
+    @property
+    def n_points(self) -> int:
+        """Number of measurements added."""
+        return self._f.m
+
+    @property
+    def points_(self) -> np.ndarray:
+        return _readonly(self._f.x)
+
+    @property
+    def values_(self) -> np.ndarray:
+        return _readonly(self._f.y)
+
+    @property
+    def w_(self) -> np.ndarray:
+        return _readonly(self._f.w)
+
+    @property
+    def L_(self) -> np.ndarray:  # noqa: N802  (scikit-learn's name for the factor)
+        """Lower Cholesky factor of ``K(X, X) + s^2 I``, assembled as a new ``(m, m)`` array."""
+        return self._f.dense()
+
+    def add(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Add measurements ``values`` ``(m,)`` taken at ``points`` ``(m, 2)``.
+
+        Costs ``O(m_new * m^2)`` for the factor plus ``O(m_new * m * q)`` with a grid attached.
+        """
+        pts = _as_points(points)
+        vals = _as_values(values, pts.shape[0])
+        self._f.extend(pts, vals, np.full(pts.shape[0], self.noise_variance))
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``.
+
+        Without data this is the prior: mean 0, variance 1.
+        """
+        return self._f.predict(_as_points(points))
+
+    def attach_grid(self, grid: np.ndarray) -> None:
+        """Keep the posterior on the fixed points ``grid`` ``(q, 2)`` up to date on every add.
+
+        Replaces any grid attached before. Costs one ``O(m^2 q)`` solve now, then each ``add`` of
+        ``m_new`` points costs ``O(m_new * m * q)`` for the grid.
+        """
+        self._f.attach_grid(_as_points(grid, "grid"))
+
+    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` on the attached grid, equal to ``predict(grid)``."""
+        return self._f.grid_mean_variance()
+
+
+# ------------------------------------------------------------------------ cells GP
+class CellGaussianProcess:
+    """GP regression on measurements snapped to the points of a fixed grid.
+
+    Each measurement is moved to the nearest point of the grid given to :meth:`attach_grid`
+    (for ``World.centres``: the centre of its cell). Duplicates at one location with noise
+    ``s^2`` are equivalent to one observation of their mean with noise ``s^2 / count``, so the
+    estimator stores one row per (cell, batch) and, whenever the rows outnumber twice the distinct
+    visited cells, rebuilds with one row per distinct cell from the per-cell count and sum. The
+    linear system is thus at most ``2 * min(visited cells, grid size)`` rows, whatever the number
+    of measurements, and the posterior is exactly that of the exact GP on the snapped points.
+
+    Parameters are those of :class:`GaussianProcess`. :meth:`attach_grid` must be called before
+    :meth:`add`.
+    """
+
+    def __init__(
+        self, kernel: str = "gaussian", scale: float = 0.04, noise_variance: float = 0.01
+    ) -> None:
+        self.kernel, self.scale = _check_kernel(kernel, scale)
+        self.noise_variance = _check_noise(noise_variance)
+        self._f = _Factor(self.kernel, self.scale)
+        self._grid: np.ndarray | None = None
+        self._tree: cKDTree | None = None
+        self._counts = np.zeros(0, dtype=np.int64)
+        self._sums = np.zeros(0)
+        self._n = 0
+
+    def __repr__(self) -> str:
+        return (
+            f"CellGaussianProcess(kernel={self.kernel!r}, scale={self.scale!r}, "
+            f"noise_variance={self.noise_variance!r}, n_points={self.n_points}, "
+            f"n_cells={self.n_cells})"
+        )
+
+    @property
+    def n_points(self) -> int:
+        """Number of measurements added."""
+        return self._n
+
+    @property
+    def n_cells(self) -> int:
+        """Number of distinct grid points that hold measurements."""
+        return int(np.count_nonzero(self._counts))
+
+    @property
+    def n_rows(self) -> int:
+        """Size of the linear system currently factored."""
+        return self._f.m
+
+    @property
+    def counts_(self) -> np.ndarray:
+        """Measurements per grid point, ``(q,)``."""
+        return _readonly(self._counts)
+
+    @property
+    def sums_(self) -> np.ndarray:
+        """Sum of the measured values per grid point, ``(q,)``."""
+        return _readonly(self._sums)
+
+    def snap(self, points: np.ndarray) -> np.ndarray:
+        """Index into the grid of the grid point nearest to each of ``points`` ``(m, 2)``."""
+        if self._tree is None:
+            raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
+        _, idx = self._tree.query(_as_points(points))
+        return np.asarray(idx, dtype=np.int64)
+
+    def attach_grid(self, grid: np.ndarray) -> None:
+        """Fix the grid ``(q, 2)`` that measurements snap to and whose posterior is kept.
+
+        Only allowed before the first measurement (the statistics are per grid point).
+        """
+        g = _as_points(grid, "grid")
+        if self._n:
+            raise RuntimeError("estimation: the cells estimator's grid cannot change after add()")
+        if g.shape[0] == 0:
+            raise ValueError("grid: must hold at least one point")
+        self._grid = g.copy()
+        self._grid.setflags(write=False)
+        self._tree = cKDTree(self._grid)
+        self._counts = np.zeros(g.shape[0], dtype=np.int64)
+        self._sums = np.zeros(g.shape[0])
+        self._f = _Factor(self.kernel, self.scale)
+        self._f.attach_grid(self._grid)
+
+    def add(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Add measurements ``values`` ``(m,)`` taken at ``points`` ``(m, 2)``."""
+        pts = _as_points(points)
+        vals = _as_values(values, pts.shape[0])
+        if pts.shape[0] == 0:
+            return
+        idx = self.snap(pts)
+        assert self._grid is not None
+        cells, inverse, count = np.unique(idx, return_inverse=True, return_counts=True)
+        total = np.bincount(inverse, weights=vals, minlength=cells.shape[0])
+        self._f.extend(self._grid[cells], total / count, self.noise_variance / count)
+        np.add.at(self._counts, cells, count)
+        np.add.at(self._sums, cells, total)
+        self._n += pts.shape[0]
+        if self._f.m > 2 * self.n_cells:
+            self._rebuild()
+
+    def _rebuild(self) -> None:
+        assert self._grid is not None
+        cells = np.flatnonzero(self._counts)
+        count = self._counts[cells]
+        f = _Factor(self.kernel, self.scale)
+        f.extend(self._grid[cells], self._sums[cells] / count, self.noise_variance / count)
+        f.attach_grid(self._grid)
+        self._f = f
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``."""
+        return self._f.predict(_as_points(points))
+
+    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` on the attached grid."""
+        if self._grid is None:
+            raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
+        return self._f.grid_mean_variance()
+
+
+# ------------------------------------------------------------------------- registry
+ESTIMATORS: dict[str, Callable[..., Estimator]] = {
+    "exact": GaussianProcess,
+    "cells": CellGaussianProcess,
+}
+"""Estimators by name; each takes ``kernel``, ``scale`` and ``noise_variance`` keywords."""
+
+
+def make_estimator(name: str, **kwargs: Any) -> Estimator:
+    """Make the estimator registered as ``name`` with its keyword arguments."""
+    try:
+        factory = ESTIMATORS[name]
+    except (KeyError, TypeError):
+        allowed = ", ".join(repr(k) for k in ESTIMATORS)
+        raise ConfigError(f"estimation.estimator: must be one of {allowed}, got {name!r}") from None
+    return factory(**kwargs)

@@ -1,0 +1,341 @@
+"""Tests of the estimation stage against independent references and of its GP properties."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import cho_factor, cho_solve
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, Matern
+
+from swarmcov.errors import ConfigError
+from swarmcov.estimation import (
+    ESTIMATORS,
+    KERNELS,
+    CellGaussianProcess,
+    Estimator,
+    GaussianProcess,
+    kernel_matrix,
+    make_estimator,
+)
+from swarmcov.world import World
+
+SCALE = 0.04
+NOISE = 0.01
+
+
+def field(x: np.ndarray) -> np.ndarray:
+    """A smooth field of the magnitude of the paper's sensory functions (peaks near 20)."""
+    return 20.0 * np.exp(-np.sum((x - 0.3) ** 2, axis=1) / 0.04) + 7.0 * np.sin(4.0 * x[:, 1])
+
+
+def batches(rng: np.random.Generator, count: int, low: int = 8, high: int = 16):
+    for _ in range(count):
+        n = int(rng.integers(low, high + 1))
+        x = rng.random((n, 2))
+        yield x, field(x) + rng.normal(0.0, np.sqrt(NOISE), n)
+
+
+def batch_posterior(kind, scale, noise, x, y, q):
+    """Reference: one dense Cholesky solve of the full system."""
+    k = kernel_matrix(kind, scale, x, x) + noise * np.eye(len(x))
+    c = cho_factor(k, lower=True)
+    ks = kernel_matrix(kind, scale, x, q)
+    mean = ks.T @ cho_solve(c, y)
+    var = 1.0 - np.sum(ks * cho_solve(c, ks), axis=0)
+    return mean, np.maximum(var, 0.0), np.linalg.cholesky(k)
+
+
+def grown(kind: str, seed: int = 0, count: int = 40, grid: np.ndarray | None = None):
+    rng = np.random.default_rng(seed)
+    gp = GaussianProcess(kernel=kind, scale=SCALE, noise_variance=NOISE)
+    if grid is not None:
+        gp.attach_grid(grid)
+    for x, y in batches(rng, count):
+        gp.add(x, y)
+    return gp
+
+
+QUERY = np.random.default_rng(99).random((300, 2))
+UNIT_GRID = World().centres
+
+
+# ----------------------------------------------------------------------------- kernels
+@pytest.mark.parametrize("kind", KERNELS)
+def test_kernel_matrix_matches_formula(kind):
+    rng = np.random.default_rng(1)
+    a, b = rng.random((7, 2)), rng.random((5, 2))
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    expected = np.exp(-(d**2) / SCALE) if kind == "gaussian" else np.exp(-d / SCALE)
+    k = kernel_matrix(kind, SCALE, a, b)
+    assert k.shape == (7, 5)
+    np.testing.assert_allclose(k, expected, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(np.diag(kernel_matrix(kind, SCALE, a, a)), 1.0)
+
+
+@pytest.mark.parametrize(
+    ("kind", "scale", "needle"),
+    [("laplace", 0.04, "estimation.kernel"), ("gaussian", 0.0, "estimation.scale"),
+     ("gaussian", -1.0, "estimation.scale"), ("exponential", np.nan, "estimation.scale")],
+)  # fmt: skip
+def test_kernel_matrix_rejects_bad_config(kind, scale, needle):
+    with pytest.raises(ConfigError, match=needle) as err:
+        kernel_matrix(kind, scale, np.zeros((1, 2)), np.zeros((1, 2)))
+    if needle == "estimation.kernel":
+        assert "'gaussian'" in str(err.value) and "'exponential'" in str(err.value)
+
+
+# --------------------------------------------------------------- exact vs references
+@pytest.mark.parametrize("kind", KERNELS)
+def test_incremental_equals_batch_solve(kind):
+    gp = grown(kind)
+    assert gp.n_points > 40 * 8
+    mean_ref, var_ref, l_ref = batch_posterior(kind, SCALE, NOISE, gp.points_, gp.values_, QUERY)
+    mean, var = gp.predict(QUERY)
+    np.testing.assert_allclose(mean, mean_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(var, var_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.L_, l_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gp.L_ @ gp.w_, gp.values_, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", KERNELS)
+def test_equals_scikit_learn(kind):
+    gp = grown(kind, seed=3, count=20)
+    if kind == "gaussian":
+        kernel = RBF(length_scale=np.sqrt(SCALE / 2.0))
+    else:
+        kernel = Matern(nu=0.5, length_scale=SCALE)
+    ref = GaussianProcessRegressor(
+        kernel=kernel, alpha=NOISE, optimizer=None, normalize_y=False
+    ).fit(gp.points_, gp.values_)
+    mean_ref, std_ref = ref.predict(QUERY, return_std=True)
+    mean, var = gp.predict(QUERY)
+    np.testing.assert_allclose(mean, mean_ref, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(var, std_ref**2, rtol=0, atol=1e-8)
+
+
+def test_single_point_adds_equal_batch():
+    """Many one-point adds exercise the merging of factor row blocks."""
+    rng = np.random.default_rng(5)
+    x = rng.random((300, 2))
+    y = field(x)
+    gp = GaussianProcess()
+    for i in range(len(x)):
+        gp.add(x[i : i + 1], y[i : i + 1])
+    assert len(gp._f.blocks) <= 10
+    mean_ref, var_ref, _ = batch_posterior("gaussian", SCALE, NOISE, x, y, QUERY)
+    mean, var = gp.predict(QUERY)
+    np.testing.assert_allclose(mean, mean_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(var, var_ref, rtol=0, atol=1e-9)
+
+
+# ------------------------------------------------------------------------- properties
+def test_empty_gp_returns_prior():
+    mean, var = GaussianProcess().predict(QUERY)
+    np.testing.assert_array_equal(mean, 0.0)
+    np.testing.assert_array_equal(var, 1.0)
+
+
+def test_empty_add_is_a_no_op():
+    gp = GaussianProcess()
+    gp.add(np.zeros((0, 2)), np.zeros(0))
+    assert gp.n_points == 0
+
+
+points_st = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=points_st,
+    kind=st.sampled_from(KERNELS),
+    scale=st.floats(0.005, 0.2),
+    noise=st.floats(1e-3, 1.0),
+    sizes=st.lists(st.integers(1, 12), min_size=1, max_size=6),
+)
+def test_variance_in_unit_interval_and_never_increases(seed, kind, scale, noise, sizes):
+    rng = np.random.default_rng(seed)
+    gp = GaussianProcess(kind, scale, noise)
+    q = rng.random((50, 2))
+    _, before = gp.predict(q)
+    for n in sizes:
+        x = rng.random((n, 2))
+        gp.add(x, rng.normal(size=n))
+        _, after = gp.predict(q)
+        assert np.all((after >= 0.0) & (after <= 1.0))
+        assert np.all(after <= before + 1e-12)
+        before = after
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=points_st, kind=st.sampled_from(KERNELS), n=st.integers(1, 25))
+def test_near_noiseless_data_is_interpolated(seed, kind, n):
+    rng = np.random.default_rng(seed)
+    lattice = np.stack(np.meshgrid(np.arange(10), np.arange(10)), axis=-1).reshape(-1, 2)
+    x = (lattice[rng.choice(len(lattice), size=n, replace=False)] + 0.5) / 10.0
+    y = rng.normal(0.0, 5.0, n)
+    gp = GaussianProcess(kind, SCALE, 1e-10)
+    gp.add(x[: n // 2], y[: n // 2])
+    gp.add(x[n // 2 :], y[n // 2 :])
+    mean, var = gp.predict(x)
+    np.testing.assert_allclose(mean, y, rtol=0, atol=1e-6)
+    assert np.all(var <= 1e-6)
+
+
+# ------------------------------------------------------------------------ grid posterior
+@pytest.mark.parametrize("kind", KERNELS)
+def test_grid_posterior_equals_predict(kind):
+    gp = grown(kind, seed=7, count=30, grid=UNIT_GRID)
+    gm, gv = gp.grid_mean_variance()
+    mean, var = gp.predict(UNIT_GRID)
+    assert gm.shape == gv.shape == (len(UNIT_GRID),)
+    np.testing.assert_allclose(gm, mean, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(gv, var, rtol=0, atol=1e-10)
+
+
+def test_grid_attached_after_data_then_extended():
+    rng = np.random.default_rng(11)
+    gp = GaussianProcess()
+    stream = list(batches(rng, 12))
+    for x, y in stream[:5]:
+        gp.add(x, y)
+    gp.attach_grid(QUERY)
+    for x, y in stream[5:]:
+        gp.add(x, y)
+    gm, gv = gp.grid_mean_variance()
+    mean, var = gp.predict(QUERY)
+    np.testing.assert_allclose(gm, mean, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(gv, var, rtol=0, atol=1e-10)
+
+
+def test_grid_posterior_without_grid_raises():
+    with pytest.raises(RuntimeError, match="attach_grid"):
+        GaussianProcess().grid_mean_variance()
+
+
+def test_grid_before_data_is_prior():
+    gp = GaussianProcess()
+    gp.attach_grid(QUERY)
+    gm, gv = gp.grid_mean_variance()
+    np.testing.assert_array_equal(gm, 0.0)
+    np.testing.assert_array_equal(gv, 1.0)
+
+
+# ------------------------------------------------------------------------- bad inputs
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"noise_variance": 0.0}, "noise_variance"),
+        ({"noise_variance": -1.0}, "noise_variance"),
+        ({"noise_variance": "a lot"}, "noise_variance"),
+        ({"scale": 0.0}, "scale"),
+        ({"kernel": "rbf"}, "kernel"),
+    ],
+)
+@pytest.mark.parametrize("name", sorted(ESTIMATORS))
+def test_bad_config_raises(name, kwargs, needle):
+    with pytest.raises(ConfigError, match=needle):
+        make_estimator(name, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("points", "values", "needle"),
+    [
+        (np.zeros((3, 3)), np.zeros(3), r"points: must have shape \(m, 2\)"),
+        (np.zeros(3), np.zeros(3), r"points: must have shape \(m, 2\)"),
+        (np.zeros((3, 2)), np.zeros(2), r"values: must have shape \(3,\)"),
+        (np.zeros((3, 2)), np.zeros((3, 1)), r"values: must have shape \(3,\)"),
+        (np.array([[0.1, np.nan]]), np.zeros(1), "points: values must be finite"),
+        (np.array([[0.1, 0.2]]), np.array([np.inf]), "values: must be finite"),
+    ],
+)
+def test_bad_data_raises_and_keeps_state(points, values, needle):
+    gp = GaussianProcess()
+    gp.add(np.array([[0.5, 0.5]]), np.array([1.0]))
+    with pytest.raises(ValueError, match=needle):
+        gp.add(points, values)
+    assert gp.n_points == 1
+    with pytest.raises(ValueError, match="must have shape"):
+        gp.predict(np.zeros((2, 3)))
+
+
+def test_unknown_estimator_lists_allowed_names():
+    with pytest.raises(ConfigError, match="estimation.estimator") as err:
+        make_estimator("sparse")
+    for name in ESTIMATORS:
+        assert repr(name) in str(err.value)
+
+
+# -------------------------------------------------------- conformance of every estimator
+@pytest.mark.parametrize("name", sorted(ESTIMATORS))
+def test_registered_estimator_conforms(name):
+    est = make_estimator(name, kernel="gaussian", scale=SCALE, noise_variance=NOISE)
+    assert isinstance(est, Estimator)
+    est.attach_grid(UNIT_GRID)
+    gm, gv = est.grid_mean_variance()
+    np.testing.assert_array_equal(gm, 0.0)
+    np.testing.assert_array_equal(gv, 1.0)
+    rng = np.random.default_rng(13)
+    for x, y in batches(rng, 6):
+        est.add(x, y)
+    assert est.n_points == sum(len(x) for x, _ in batches(np.random.default_rng(13), 6))
+    mean, var = est.predict(QUERY)
+    assert mean.shape == var.shape == (len(QUERY),)
+    assert np.all((var >= 0.0) & (var <= 1.0))
+    gm, gv = est.grid_mean_variance()
+    pm, pv = est.predict(UNIT_GRID)
+    np.testing.assert_allclose(gm, pm, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(gv, pv, rtol=0, atol=1e-10)
+
+
+# --------------------------------------------------------------------- cells estimator
+@pytest.mark.parametrize("kind", KERNELS)
+def test_cells_equals_exact_gp_on_snapped_points(kind):
+    world = World()
+    rng = np.random.default_rng(17)
+    cells = CellGaussianProcess(kind, SCALE, NOISE)
+    cells.attach_grid(world.centres)
+    exact = GaussianProcess(kind, SCALE, NOISE)
+    # a small region, so that cells are revisited many times and the system is rebuilt
+    for _ in range(40):
+        x = 0.3 + 0.2 * rng.random((16, 2))
+        y = field(x) + rng.normal(0.0, np.sqrt(NOISE), len(x))
+        cells.add(x, y)
+        exact.add(world.centres[world.flat_index(x)], y)
+    assert cells.n_points == exact.n_points == 640
+    assert cells.n_rows <= 2 * cells.n_cells < exact.n_points
+    np.testing.assert_array_equal(cells.snap(exact.points_), world.flat_index(exact.points_))
+    mean_ref, var_ref = exact.predict(QUERY)
+    mean, var = cells.predict(QUERY)
+    np.testing.assert_allclose(mean, mean_ref, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(var, var_ref, rtol=0, atol=1e-8)
+    gm, gv = cells.grid_mean_variance()
+    em, ev = exact.predict(world.centres)
+    np.testing.assert_allclose(gm, em, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(gv, ev, rtol=0, atol=1e-8)
+
+
+def test_cells_system_is_bounded_by_visited_cells():
+    world = World(spacing=0.1)
+    rng = np.random.default_rng(19)
+    cells = CellGaussianProcess()
+    cells.attach_grid(world.centres)
+    for _ in range(100):
+        x = rng.random((100, 2))
+        cells.add(x, field(x))
+    assert cells.n_points == 10_000
+    assert cells.n_cells == len(world.centres)
+    assert cells.n_rows <= 2 * len(world.centres)
+    np.testing.assert_array_equal(cells.counts_.sum(), 10_000)
+
+
+def test_cells_needs_grid_first_and_keeps_it():
+    cells = CellGaussianProcess()
+    with pytest.raises(RuntimeError, match="attach_grid"):
+        cells.add(np.array([[0.5, 0.5]]), np.array([1.0]))
+    cells.attach_grid(UNIT_GRID)
+    cells.add(np.array([[0.5, 0.5]]), np.array([1.0]))
+    with pytest.raises(RuntimeError, match="cannot change"):
+        cells.attach_grid(UNIT_GRID)
