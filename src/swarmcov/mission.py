@@ -166,7 +166,7 @@ def run(
                 gens = positions
             labels = partition.voronoi(world, gens)
             _, raw = partition.mass_centroid(world, labels, density, n, gens)
-            robot_comp = np.array([planner.component_of(p) for p in positions])
+            robot_comp = planner.components_of(positions)
             centroids, moved = partition.relocate_centroids(
                 world,
                 labels,
@@ -193,9 +193,7 @@ def run(
 
         # ---------------------------------------------------------- 4. planning
         t0 = time.perf_counter()
-        goals = np.array(
-            [planner.resolve_goal(p, g) for p, g in zip(positions, goals, strict=True)]
-        )
+        goals = planner.resolve_goals(positions, goals)
         routes = planner.plan_many(positions, goals)
         for i, route in enumerate(routes):
             for k, (x, y) in enumerate(route):
