@@ -272,10 +272,8 @@ class TestPlan:
         assert (planner.labels.ravel()[idx] == planner.component_of(start)).all()
         legs = np.vstack([start, route])
         clear = segment_clear(legs[:-1], legs[1:], world.obstacles, MARGIN)
-        # the first leg leaves a point that is only standable, the others join cells
-        assert clear[1:].all()
-        if len(route) == 1:
-            assert clear[0]
+        # the start is standable (clearance >= r + c), so its anchor cell is in sight of it
+        assert clear.all()
 
     @HYP
     @given(world=worlds(), data=st.data())
@@ -289,6 +287,18 @@ class TestPlan:
             np.testing.assert_array_equal(route[-1], goal)
         else:
             assert not np.array_equal(route[-1], goal)
+
+    def test_start_closer_than_margin_to_an_obstacle(self) -> None:
+        # a robot may stand at clearance between r and r + c; it first returns to a cell in
+        # sight with margin r, then the route keeps margin r + c
+        world = World(obstacles=[(0.5, 0.5, 0.2)])
+        planner = GridPlanner(world, R, C)
+        start = np.array([0.5 - 0.2 - R - 0.004, 0.5])
+        goal = np.array([0.9, 0.5])
+        route = planner.plan(start, goal)
+        np.testing.assert_array_equal(route[-1], goal)
+        assert line_of_sight(start, route[0], world.obstacles, R)
+        assert segment_clear(route[:-1], route[1:], world.obstacles, MARGIN).all()
 
     def test_clear_segment_gives_the_goal_only(self) -> None:
         world = World(spacing=SPACING, obstacles=[(0.5, 0.5, 0.1)])
@@ -466,6 +476,28 @@ class TestAdvance:
         np.testing.assert_array_equal(
             current_targets(routes, idx), [[0.5, 0.8], [0.5, 0.2], [0.5, 0.8]]
         )
+
+    @HYP
+    @given(data=st.data())
+    def test_monotone_bounded_and_stops_at_first_unpassed(self, data: st.DataObject) -> None:
+        coords = st.floats(0.0, 1.0)
+        n = data.draw(st.integers(1, 5))
+        routes = [
+            np.array(data.draw(st.lists(st.tuples(coords, coords), min_size=1, max_size=5)))
+            for _ in range(n)
+        ]
+        pos = np.array(data.draw(st.lists(st.tuples(coords, coords), min_size=n, max_size=n)))
+        idx0 = np.array([data.draw(st.integers(0, len(r) - 1)) for r in routes])
+        delta = 0.05
+        idx = advance(pos, routes, idx0, delta, self.OBS, MARGIN)
+        for k, r in enumerate(routes):
+            assert idx0[k] <= idx[k] <= len(r) - 1
+            for q in range(idx0[k], idx[k]):  # every passed subgoal met one of the rules
+                near = np.linalg.norm(pos[k] - r[q]) <= delta
+                assert near or line_of_sight(pos[k], r[q + 1], self.OBS, MARGIN)
+            if idx[k] < len(r) - 1:  # and the current one meets neither
+                assert np.linalg.norm(pos[k] - r[idx[k]]) > delta
+                assert not line_of_sight(pos[k], r[idx[k] + 1], self.OBS, MARGIN)
 
     def test_index_out_of_range_is_an_error(self) -> None:
         with pytest.raises(ValueError, match="index"):
