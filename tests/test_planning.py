@@ -440,6 +440,19 @@ class TestGeodesic:
                 options = full[a, own[tied]] + gap[tied]
                 assert np.isclose(options, got[a, b], rtol=1e-12).any()
 
+    @HYP
+    @given(world=worlds(), data=st.data())
+    def test_moment_is_weighted_sum_of_squares(self, world: World, data: st.DataObject) -> None:
+        planner = GridPlanner(world, R, C)
+        cells = _reachable_cells(planner)
+        src = cells[data.draw(st.lists(st.integers(0, len(cells) - 1), min_size=1, max_size=4))]
+        n_cells = world.nx * world.ny
+        tgt = np.array(data.draw(st.lists(st.integers(0, n_cells - 1), min_size=1, max_size=6)))
+        w = np.array(data.draw(st.lists(st.floats(0, 5), min_size=len(tgt), max_size=len(tgt))))
+        d = planner.geodesic_to_cells(src, tgt)
+        ref = [sum(w[b] * d[a, b] ** 2 for b in range(len(tgt))) for a in range(len(src))]
+        np.testing.assert_allclose(planner.geodesic_moment(src, tgt, w), ref, rtol=1e-12)
+
 
 # --------------------------------------------------------------------------- routes
 class TestAdvance:

@@ -58,6 +58,10 @@ _ANCHOR_CANDIDATES = 9
 
 _SQRT2 = math.sqrt(2.0)
 
+# Upper bound on the distance-matrix entries held at once by :meth:`GridPlanner.geodesic_moment`
+# (32 MB of float64).
+_CHUNK_ENTRIES = 4_000_000
+
 
 # --------------------------------------------------------------------------- line of sight
 def segment_clear(
@@ -460,6 +464,27 @@ class GridPlanner:
             near = self._nearest_in_component(int(v))[tgt]
             extra = np.linalg.norm(centres[near] - centres[tgt], axis=1)
             out[rows] = dist[rows][:, near] + extra[None, :]
+        return out
+
+    def geodesic_moment(
+        self, sources: np.ndarray, cells: np.ndarray, weights: np.ndarray
+    ) -> np.ndarray:
+        """``sum_c weights[c] * d(q, c)^2`` for each source cell ``q``, ``(s,)``.
+
+        ``d`` is :meth:`geodesic_to_cells`; sources are processed in chunks so that memory
+        stays bounded on fine grids. This is the objective of the moved centroid
+        ``argmin_q sum_c phi(c) d(c, q)^2`` (method notes, section 3).
+        """
+        src = self._check_sources(sources)
+        tgt = np.asarray(cells, dtype=int).ravel()
+        w = np.asarray(weights, dtype=float).ravel()
+        if w.shape != tgt.shape:
+            raise ValueError(f"geodesic_moment: {len(tgt)} cells but {len(w)} weights")
+        chunk = max(1, _CHUNK_ENTRIES // (self.world.nx * self.world.ny))
+        out = np.empty(len(src))
+        for lo in range(0, len(src), chunk):
+            d = self.geodesic_to_cells(src[lo : lo + chunk], tgt)
+            out[lo : lo + chunk] = (d * d) @ w
         return out
 
     def _nearest_in_component(self, label: int) -> np.ndarray:
