@@ -353,6 +353,15 @@ class TestResolveGoal:
         assert planner.labels.flat[k] == comp
         assert np.linalg.norm(got - goal) == pytest.approx(dist.min(), abs=1e-12)
 
+    @HYP
+    @given(world=worlds(), data=st.data())
+    def test_idempotent(self, world: World, data: st.DataObject) -> None:
+        planner = GridPlanner(world, R, C)
+        start = _standable_point(planner, data, world)
+        goal = np.array([data.draw(st.floats(-0.2, 1.2)), data.draw(st.floats(-0.2, 1.2))])
+        once = planner.resolve_goal(start, goal)
+        np.testing.assert_array_equal(planner.resolve_goal(start, once), once)
+
     def test_goal_inside_obstacle_outside_domain_and_other_side(self) -> None:
         world = _split_world()
         planner = GridPlanner(world, R, C)
