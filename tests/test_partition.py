@@ -92,6 +92,7 @@ def reference_geodesic(world: World, reachable: np.ndarray):
     calls = []
 
     def geodesic(sources, targets):
+        assert np.all(reach[sources]), "sources must be reachable cells"
         calls.append((len(sources), len(targets)))
         return allpairs[np.ix_(sources, targets)]
 
@@ -269,22 +270,20 @@ def test_geodesic_relocation_is_direct_argmin(scene):
         world, labels, density, cen, reach, rc, comp, distance="geodesic", geodesic=geodesic
     )
     _check_reachability_split(world, cen, new, moved, reach, comp, rc)
-    assert len(calls) <= int(moved.sum())
+    euclid = np.linalg.norm(world.centres[:, None] - world.centres[None], axis=2)
+    dist = np.where(np.isfinite(allpairs), allpairs, euclid)  # disconnected: Euclidean
     for i in np.flatnonzero(moved):
         cand = _candidates(world, labels, reach, comp, rc, i)
         k = world.flat_index(new[i : i + 1])[0]
         assert k in cand
-        # Mass cells at infinite distance from the candidates are left out of the sum.
         mass_cells = np.flatnonzero((labels.ravel() == i) & (density.ravel() > 0))
-        linked = mass_cells[np.all(np.isfinite(allpairs[np.ix_(cand, mass_cells)]), axis=0)]
-        costs = np.array(
-            [sum(density.ravel()[c] * allpairs[q, c] ** 2 for c in linked) for q in cand]
-        )
-        got = sum(density.ravel()[c] * allpairs[k, c] ** 2 for c in linked)
-        assert got <= costs.min() * (1 + 1e-9) + 1e-12
-        if linked.size == 0:  # nothing pulls: nearest candidate to the centroid
-            d = np.linalg.norm(world.centres[cand] - cen[i], axis=1)
-            assert np.linalg.norm(new[i] - cen[i]) == pytest.approx(d.min(), rel=1e-9)
+        costs = [sum(density.ravel()[c] * dist[q, c] ** 2 for c in mass_cells) for q in cand]
+        got = sum(density.ravel()[c] * dist[k, c] ** 2 for c in mass_cells)
+        assert got <= min(costs) * (1 + 1e-9) + 1e-12
+    # Branch and bound: fewer distance rows than a full search would need.
+    assert sum(s for s, _ in calls) <= sum(
+        len(_candidates(world, labels, reach, comp, rc, i)) for i in np.flatnonzero(moved)
+    )
 
 
 def test_geodesic_differs_from_euclidean_around_an_obstacle():

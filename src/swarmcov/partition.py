@@ -38,8 +38,9 @@ __all__ = [
 #: Distances accepted by :func:`relocate_centroids`.
 DISTANCES = ("geodesic", "euclidean")
 
-#: ``geodesic(sources (s,), targets (t,)) -> (s, t)`` shortest-path distances between flat cell
-#: indices through reachable cells; ``inf`` where no path exists. Assumed symmetric.
+#: ``geodesic(sources (s,), targets (t,)) -> (s, t)`` shortest-path distances from reachable
+#: source cells to any target cells (flat indices); ``inf`` where no path exists, e.g.
+#: ``GridPlanner.geodesic_to_cells``.
 GeodesicFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 # Relative tolerance under which two generator distances count as a tie (lowest index wins).
@@ -221,11 +222,13 @@ def relocate_centroids(
     ``robot_components[i] <= 0`` means the robot's component is unknown and drops the component
     condition. Euclidean ``d``: ``J_i(q) = M_i |q - C_i|^2 + const`` with ``C_i`` the weighted
     mean of ``V_i``, so the minimiser is the candidate nearest ``C_i`` (exact, vectorised).
-    Geodesic ``d``: ``J_i`` is summed from ``geodesic(candidates, mass cells)``; mass cells with
-    a non-finite distance to some candidate (not connected to the robot's component) are left
-    out of the sum. With zero mass, or no mass cell left, the candidate nearest the given
-    centroid is chosen. Remaining ties go to the candidate nearest the centroid, then the lowest
-    flat index. A robot with no candidate at all keeps its centroid (``moved`` False).
+    Geodesic ``d``: ``J_i`` is summed from ``geodesic(candidates, mass cells)``; a non-finite
+    distance (a mass cell not connected to the candidate) counts as the Euclidean distance. The
+    minimiser is exact but found by branch and bound (Euclidean and triangle-inequality lower
+    bounds), so not every candidate is passed to ``geodesic``. With zero mass the candidate
+    nearest the given centroid is chosen. Remaining ties go to the candidate nearest the
+    centroid, then the lowest flat index. A robot with no candidate at all keeps its centroid
+    (``moved`` False).
 
     Parameters
     ----------
@@ -246,8 +249,10 @@ def relocate_centroids(
         ``"geodesic"`` (default) or ``"euclidean"``.
     geodesic:
         Required for ``distance="geodesic"``: ``geodesic(sources, targets) -> (s, t)``
-        shortest-path distances between flat cell indices, ``inf`` where not connected; it is
-        assumed symmetric (the smaller index set is passed as sources).
+        path lengths between flat cell indices, ``inf`` where not connected; any path length
+        is at least the Euclidean distance, which the search relies on. It is called with
+        batches of candidates (reachable cells) as sources and the cells of positive density
+        of ``V_i`` (any cells) as targets.
 
     Returns
     -------
@@ -315,36 +320,78 @@ def relocate_centroids(
             cells = np.flatnonzero(reach & ((comp == rc[i]) if rc[i] > 0 else True))
         if cells.size == 0:
             continue
+        anchor = np.sum((centres[cells] - cen[i]) ** 2, axis=1)
         if distance == "euclidean":
             cost = np.sum((centres[cells] - target[i]) ** 2, axis=1)
+            best = cells[np.lexsort((cells, anchor, cost))[0]]
         else:
-            cost = _geodesic_cost(geodesic, cells, lab, phi, i)  # type: ignore[arg-type]
-        anchor = np.sum((centres[cells] - cen[i]) ** 2, axis=1)
-        best = np.lexsort((cells, anchor, cost))[0]
-        new[i] = centres[cells[best]]
+            mass_cells = np.flatnonzero((lab == i) & (phi > 0))
+            best = _geodesic_argmin(geodesic, world, cells, anchor, mass_cells, phi)  # type: ignore[arg-type]
+        new[i] = centres[best]
         moved[i] = True
     return new, moved
 
 
-def _geodesic_cost(
-    geodesic: GeodesicFn, cells: np.ndarray, lab: np.ndarray, phi: np.ndarray, i: int
-) -> np.ndarray:
-    """``sum_c phi(c) d(c, q)^2`` for each candidate ``q`` in ``cells``, ``(len(cells),)``."""
-    src = np.flatnonzero((lab == i) & (phi > 0))
-    if src.size == 0:
-        return np.zeros(len(cells))
-    swap = len(src) < len(cells)
-    sources, targets = (src, cells) if swap else (cells, src)
-    d = np.asarray(geodesic(sources, targets), dtype=float)
-    if d.shape != (len(sources), len(targets)):
-        raise ConfigError(
-            f"geodesic: must return shape (sources, targets) = ({len(sources)}, "
-            f"{len(targets)}), got {d.shape}"
-        )
-    if swap:
-        d = d.T
-    connected = np.all(np.isfinite(d), axis=0)
-    return (d[:, connected] ** 2) @ phi[src[connected]]
+# Candidates per call of the geodesic function: the first batch, doubling up to the cap.
+_FIRST_BATCH = 8
+_MAX_BATCH = 32
+_LANDMARKS_PER_BATCH = 4
+# Relative slack on the lower bounds, against rounding in the geodesic distances.
+_BOUND_RTOL = 1e-9
+
+
+def _geodesic_argmin(
+    geodesic: GeodesicFn,
+    world: World,
+    cells: np.ndarray,
+    anchor: np.ndarray,
+    mass_cells: np.ndarray,
+    phi: np.ndarray,
+) -> int:
+    """Flat index of the candidate minimising ``J(q) = sum_c phi(c) d(q, c)^2``, geodesic ``d``.
+
+    Non-finite distances to mass cells count as Euclidean. Exact branch and bound: a lower
+    bound ``l(q, c) <= d(q, c)`` starts as the Euclidean distance and is raised, for every
+    evaluated candidate ``L``, by the triangle inequality ``d(q, c) >= d(L, c) - d(L, q)``;
+    candidates are evaluated in batches in increasing order of ``sum_c phi(c) l(q, c)^2`` until
+    no unevaluated candidate's bound is below the best value found. Ties: smaller ``anchor``,
+    then lower flat index.
+    """
+    if mass_cells.size == 0:
+        return int(cells[np.lexsort((cells, anchor))[0]])
+    centres = world.centres
+    w = phi[mass_cells]
+    n_mass = len(mass_cells)
+    targets = np.concatenate([mass_cells, cells])
+    euclid = np.linalg.norm(centres[cells][:, None, :] - centres[mass_cells][None], axis=2)
+    low = euclid.copy()
+    cost = np.full(len(cells), np.inf)
+    evaluated = np.zeros(len(cells), dtype=bool)
+    size, best = _FIRST_BATCH, np.inf
+    while True:
+        bound = (low**2) @ w
+        open_ = np.flatnonzero(~evaluated & (bound <= best * (1 + _BOUND_RTOL)))
+        if open_.size == 0:
+            break
+        pick = open_[np.lexsort((cells[open_], anchor[open_], bound[open_]))[:size]]
+        d = np.asarray(geodesic(cells[pick], targets), dtype=float)
+        if d.shape != (len(pick), len(targets)):
+            raise ConfigError(
+                f"geodesic: must return shape (sources, targets) = "
+                f"({len(pick)}, {len(targets)}), got {d.shape}"
+            )
+        to_mass = np.where(np.isfinite(d[:, :n_mass]), d[:, :n_mass], euclid[pick])
+        cost[pick] = (to_mass**2) @ w
+        evaluated[pick] = True
+        best = min(best, float(cost[pick].min()))
+        low[pick] = to_mass
+        # The batch's cheapest candidates become landmarks (a few suffice: each costs K x S).
+        for r in np.argsort(cost[pick], kind="stable")[:_LANDMARKS_PER_BATCH]:
+            # Unconnected candidates (inf) get -inf: no bound from this landmark.
+            np.maximum(low, to_mass[r][None, :] - d[r, n_mass:][:, None], out=low)
+        size = min(2 * size, _MAX_BATCH)
+    seen = np.flatnonzero(evaluated)
+    return int(cells[seen[np.lexsort((cells[seen], anchor[seen], cost[seen]))[0]]])
 
 
 # ---------------------------------------------------------------------- coverage cost
