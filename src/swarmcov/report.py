@@ -1,0 +1,175 @@
+"""Reports over a sweep's results: statistics over seeds for each group of swept values.
+
+For every group (one combination of the ``by`` keys) the report gives the number of finished
+runs ``n``, the number of ``failed`` runs, the mean, the sample standard deviation (ddof = 1)
+and the two-sided 95% Student-t confidence interval of the mean,
+``mean +- t(0.975, n - 1) * std / sqrt(n)`` (undefined, NaN, for ``n < 2``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import ConfigError
+from .io import write_text_atomic
+
+__all__ = ["group_stats", "load_results", "make_report", "plot_report", "format_table"]
+
+CONFIDENCE = 0.95
+STAT_COLUMNS = ("n", "failed", "mean", "std", "ci95_low", "ci95_high")
+
+
+def load_results(directory: str | os.PathLike[str]):  # -> (pd.DataFrame, list[str])
+    """The results table of a sweep directory and its swept keys (from ``sweep.json``)."""
+    import pandas as pd
+
+    d = Path(directory)
+    table = d / "results.parquet"
+    if not table.is_file():
+        raise ConfigError(f"report: {table} does not exist; run swarmcov sweep into {d} first")
+    frame = pd.read_parquet(table)
+    swept: list[str] = []
+    manifest = d / "sweep.json"
+    if manifest.is_file():
+        swept = list(json.loads(manifest.read_text(encoding="utf-8")).get("swept_keys", []))
+    return frame, swept
+
+
+def _resolve_column(frame, key: str) -> str:
+    from .sweep.spec import canonical_key
+
+    if key in frame.columns:
+        return key
+    dotted = canonical_key(key)
+    if dotted in frame.columns:
+        return dotted
+    raise ConfigError(f"--by {key}: no such column; columns: {', '.join(map(str, frame.columns))}")
+
+
+def _metric_values(frame, metric: str):
+    import pandas as pd
+
+    if metric not in frame.columns:
+        numeric = [c for c in frame.columns if pd.api.types.is_numeric_dtype(frame[c])]
+        raise ConfigError(
+            f"--metric {metric}: no such column; numeric columns: {', '.join(numeric)}"
+        )
+    try:
+        return pd.to_numeric(frame[metric], errors="raise").astype(float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"--metric {metric}: not a numeric column") from None
+
+
+def group_stats(frame, metric: str, by: Sequence[str] = ()):  # -> pd.DataFrame
+    """One row per group of ``by`` values: the ``by`` columns, then :data:`STAT_COLUMNS`.
+
+    Only runs with ``status == "ok"`` and a finite metric count towards ``n`` and the statistics;
+    ``failed`` counts the group's failed runs.
+    """
+    import numpy as np
+    import pandas as pd
+    from scipy import stats
+
+    by = [_resolve_column(frame, k) for k in by]
+    values = _metric_values(frame, metric)
+    ok = (frame["status"] == "ok") & np.isfinite(values)
+    work = frame[list(by)].copy() if by else pd.DataFrame(index=frame.index)
+    work["_value"] = values.where(ok)
+    work["_failed"] = (frame["status"] == "failed").astype(int)
+    if by:
+        grouped = work.groupby(list(by), sort=True, dropna=False)
+        agg = grouped.agg(
+            n=("_value", "count"),
+            failed=("_failed", "sum"),
+            mean=("_value", "mean"),
+            std=("_value", "std"),
+        ).reset_index()
+    else:
+        agg = pd.DataFrame(
+            {
+                "n": [int(work["_value"].count())],
+                "failed": [int(work["_failed"].sum())],
+                "mean": [work["_value"].mean()],
+                "std": [work["_value"].std()],
+            }
+        )
+    n = agg["n"].to_numpy(dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dof = np.where(n >= 2, n - 1, np.nan)
+        half = stats.t.ppf(0.5 + CONFIDENCE / 2, dof) * agg["std"].to_numpy() / np.sqrt(n)
+    agg["ci95_low"] = agg["mean"] - half
+    agg["ci95_high"] = agg["mean"] + half
+    agg.insert(0, "metric", metric)
+    return agg
+
+
+def format_table(table) -> str:
+    """The report as aligned text."""
+    return table.to_string(index=False, float_format=lambda v: f"{v:.6g}")
+
+
+def plot_report(table, metric: str, by: Sequence[str], path: str | os.PathLike[str]) -> None:
+    """The metric's mean against the first ``by`` key, one line per combination of the other
+    keys, with 95% confidence intervals as error bars; written atomically to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import numpy as np
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    half = (table["ci95_high"] - table["mean"]).to_numpy()
+    if not by:
+        ax.errorbar([0], table["mean"], yerr=half, fmt="o", capsize=4)
+        ax.set_xticks([0], ["all runs"])
+    else:
+        x_key, rest = by[0], list(by[1:])
+        numeric_x = pd.api.types.is_numeric_dtype(table[x_key])
+        categories = sorted(table[x_key].astype(str).unique()) if not numeric_x else []
+        groups = table.groupby(rest, sort=True, dropna=False) if rest else [((), table)]
+        for label, part in groups:
+            label = label if isinstance(label, tuple) else (label,)
+            if numeric_x:
+                xs = part[x_key].to_numpy(dtype=float)
+            else:
+                xs = np.array([categories.index(str(v)) for v in part[x_key]], dtype=float)
+            name = ", ".join(f"{k}={v}" for k, v in zip(rest, label, strict=True)) or None
+            yerr = (part["ci95_high"] - part["mean"]).to_numpy()
+            ax.errorbar(xs, part["mean"], yerr=yerr, marker="o", capsize=4, label=name)
+        if not numeric_x:
+            ax.set_xticks(range(len(categories)), categories)
+        ax.set_xlabel(x_key)
+        if rest:
+            ax.legend()
+    ax.set_ylabel(f"{metric} (mean, 95% CI)")
+    ax.grid(alpha=0.3)
+    dest = Path(path)
+    tmp = dest.with_name(f".{dest.name}.tmp")
+    fig.savefig(tmp, format="png", dpi=120)
+    os.replace(tmp, dest)
+
+
+def make_report(
+    directory: str | os.PathLike[str],
+    *,
+    metric: str = "mission_time_s",
+    by: Sequence[str] | None = None,
+    plot: bool = True,
+):  # -> pd.DataFrame
+    """Statistics of ``metric`` per group of ``by`` (default: the swept keys), written to
+    ``DIR/report.csv`` and drawn in ``DIR/report.png``; returns the table."""
+    d = Path(directory)
+    frame, swept = load_results(d)
+    keys = [_resolve_column(frame, k) for k in (swept if by is None else by)]
+    if not (frame["status"] == "ok").any():
+        raise ConfigError(f"report: no finished runs in {d}")
+    table = group_stats(frame, metric, keys)
+    write_text_atomic(d / "report.csv", table.to_csv(index=False))
+    if plot:
+        plot_report(table, metric, keys, d / "report.png")
+    return table

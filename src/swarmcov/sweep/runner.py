@@ -1,0 +1,379 @@
+"""Running a sweep on Dask: workers compute, the client writes.
+
+Layout of a sweep directory::
+
+    DIR/sweep.json            what was swept (keys, values, seeds)
+    DIR/runs/<run_id>/        the files of ``swarmcov run --out`` for one run, complete or absent
+    DIR/results.parquet       one row per run of the sweep (also results.csv), rewritten
+    DIR/results.csv           atomically as runs finish
+
+A run is done when ``DIR/runs/<run_id>/summary.json`` exists; run directories appear by an atomic
+rename, so a crash, Ctrl-C or a killed client leaves finished runs complete and nothing half
+written. Running the same sweep again computes only the runs that are not done (failed runs are
+attempted again).
+
+Dask, distributed and pandas are imported inside functions, so ``swarmcov run`` does not load
+them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..config import Config
+from ..errors import ConfigError
+from ..io import write_json, write_text_atomic
+from ..record import write_files
+from .spec import RunSpec, Sweep
+
+__all__ = [
+    "RunRecord",
+    "SweepOutcome",
+    "execute_run",
+    "run_sweep",
+    "results_frame",
+    "write_results",
+    "RESULT_COLUMNS",
+]
+
+#: Leading columns of ``results.parquet``; then the swept keys, ``seed`` and the summary fields.
+RESULT_COLUMNS = ("run_id", "status", "error")
+_TABLE_INTERVAL_S = 0.5  # rewrite the results table at most this often while runs finish
+_LOCK_NAME = ".sweep.lock"
+
+
+@dataclass
+class RunRecord:
+    """The state of one run: ``pending``, ``ok`` (summary set) or ``failed`` (error set)."""
+
+    spec: RunSpec
+    status: str = "pending"
+    error: str = ""
+    summary: dict[str, Any] | None = None
+    attempts: int = 0
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """Counts of a finished (or interrupted) sweep; ``skipped`` were done before it started."""
+
+    total: int
+    skipped: int
+    ok: int
+    failed: int
+    pending: int
+    directory: Path
+    records: list[RunRecord] = field(repr=False, default_factory=list)
+
+    @property
+    def errors(self) -> dict[str, str]:
+        return {r.spec.run_id: r.error for r in self.records if r.status == "failed"}
+
+
+def execute_run(config: Config, seed: int, snapshot: bool = True) -> dict[str, Any]:
+    """Worker side: run one mission and return its summary and files (name -> bytes).
+
+    A mission that raises is returned as ``{"status": "failed", "error": "Type: message"}``;
+    nothing is written on the worker.
+    """
+    from ..mission import run
+
+    try:
+        result = run(config, seed=seed)
+        return {
+            "status": "ok",
+            "summary": result.summary(),
+            "files": result.files(snapshot=snapshot),
+        }
+    except Exception as exc:  # recorded in the results table; the sweep goes on
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _worker_version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+# ------------------------------------------------------------------------------- directory
+def _prepare_directory(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out: {out} exists and is not a directory")
+    if out.is_dir():
+        entries = {p.name for p in out.iterdir()}
+        if entries and not ({"runs", "sweep.json"} & entries):
+            raise ConfigError(
+                f"--out: {out} is not empty and is not a sweep directory; choose a new directory"
+            )
+    try:
+        (out / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot create {out}: {exc.strerror}") from None
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """One client per sweep directory; the lock goes away with the process."""
+    fh = open(out / _LOCK_NAME, "w")  # noqa: SIM115 - held for the block
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(f"--out: another sweep is writing into {out}") from None
+        yield
+    finally:
+        fh.close()
+
+
+def _remove_partial(runs_dir: Path) -> None:
+    """Temporary directories left by a client killed while writing a run."""
+    for entry in runs_dir.iterdir():
+        if entry.name.startswith(".") and ".tmp-" in entry.name:
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def _load_done(runs_dir: Path, record: RunRecord) -> None:
+    summary_path = runs_dir / record.spec.run_id / "summary.json"
+    if summary_path.is_file():
+        record.status = "ok"
+        record.summary = json.loads(summary_path.read_text(encoding="utf-8"))
+
+
+# ----------------------------------------------------------------------------------- table
+def _cell(value: Any) -> Any:
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    return value
+
+
+def results_frame(records: list[RunRecord], swept_keys: tuple[str, ...]):  # -> pd.DataFrame
+    """One row per run: run_id, status, error, the swept keys, seed, every summary field."""
+    import pandas as pd
+
+    summary_fields: dict[str, None] = {}
+    for r in records:
+        if r.summary:
+            summary_fields.update(dict.fromkeys(k for k in r.summary if k != "seed"))
+    rows = []
+    for r in records:
+        row: dict[str, Any] = {"run_id": r.spec.run_id, "status": r.status, "error": r.error}
+        params = r.spec.param_dict()
+        for key in swept_keys:
+            row[key] = _cell(params[key])
+        row["seed"] = r.spec.seed
+        summary = r.summary or {}
+        for key in summary_fields:
+            row[key] = summary.get(key)
+        rows.append(row)
+    columns = [*RESULT_COLUMNS, *swept_keys, "seed", *summary_fields]
+    frame = pd.DataFrame(rows, columns=columns)
+    for key in swept_keys:  # mixed kinds (e.g. numbers and words) are stored as text
+        kinds = {type(v).__name__ for v in frame[key]}
+        if len(kinds - {"int", "float"}) > 0 and len(kinds) > 1:
+            frame[key] = frame[key].map(str)
+    return frame
+
+
+def write_results(frame, directory: Path) -> None:
+    """Write ``results.parquet`` and ``results.csv`` atomically (temporary file + rename)."""
+    target = directory / "results.parquet"
+    tmp = directory / ".results.parquet.tmp"
+    try:
+        frame.to_parquet(tmp, index=False)
+        os.replace(tmp, target)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+    write_text_atomic(directory / "results.csv", frame.to_csv(index=False))
+
+
+# ---------------------------------------------------------------------------------- client
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    # A lost worker is handled by resubmitting from the client (see run_sweep), the same way for
+    # a local and a remote cluster, so the local scheduler gives up on a task at the first loss.
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        try:
+            versions = set(client.run(_worker_version).values())
+            from .. import __version__
+
+            if versions - {__version__}:
+                raise ConfigError(
+                    f"--scheduler: workers run swarmcov {', '.join(sorted(versions))}, "
+                    f"this client {__version__}; install the same version on every worker"
+                )
+            yield client
+        finally:
+            client.close()
+        return
+    n = (os.cpu_count() or 1) if workers is None else workers
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    retries: int = 3,
+    snapshot: bool = True,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> SweepOutcome:
+    """Run every run of ``sweep`` not yet done in ``out``; return the counts.
+
+    Without ``scheduler`` a Dask ``LocalCluster`` of ``workers`` processes (default: the number
+    of cores) is started and closed; with ``scheduler`` (``tcp://host:port``) the runs go to
+    that cluster. A run whose worker is lost is resubmitted up to ``retries`` times.
+    ``progress(done, total, failed)`` is called at the start and whenever a run finishes.
+    Ctrl-C (KeyboardInterrupt) stops the sweep after writing the table; it propagates.
+    """
+    if workers is not None and scheduler is not None:
+        raise ConfigError("--workers: applies to a local cluster only, not with --scheduler")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers: must be >= 1, got {workers}")
+    if retries < 0:
+        raise ConfigError(f"--retries: must be >= 0, got {retries}")
+    directory = Path(out)
+    runs = sweep.runs()
+    _prepare_directory(directory)
+    with _locked(directory):
+        runs_dir = directory / "runs"
+        _remove_partial(runs_dir)
+        records = [RunRecord(spec) for spec in runs]
+        for record in records:
+            _load_done(runs_dir, record)
+        skipped = sum(r.status == "ok" for r in records)
+        write_json(directory / "sweep.json", sweep.manifest())
+        keys = sweep.swept_keys
+        write_results(results_frame(records, keys), directory)
+        state = {"done": skipped, "failed": 0}
+        if progress is not None:
+            progress(skipped, len(records), 0)
+        todo = [r for r in records if r.status != "ok"]
+        try:
+            if todo:
+                _compute(
+                    todo,
+                    runs_dir,
+                    workers,
+                    scheduler,
+                    retries,
+                    snapshot,
+                    records,
+                    keys,
+                    directory,
+                    progress,
+                    state,
+                )
+        finally:
+            write_results(results_frame(records, keys), directory)
+        counts = {s: sum(r.status == s for r in records) for s in ("ok", "failed", "pending")}
+        return SweepOutcome(
+            total=len(records),
+            skipped=skipped,
+            ok=counts["ok"],
+            failed=counts["failed"],
+            pending=counts["pending"],
+            directory=directory,
+            records=records,
+        )
+
+
+def _compute(
+    todo: list[RunRecord],
+    runs_dir: Path,
+    workers: int | None,
+    scheduler: str | None,
+    retries: int,
+    snapshot: bool,
+    records: list[RunRecord],
+    keys: tuple[str, ...],
+    directory: Path,
+    progress: Callable[[int, int, int], None] | None,
+    state: dict[str, int],
+) -> None:
+    from distributed import as_completed
+
+    with _client(workers, scheduler) as client:
+
+        def submit(record: RunRecord):
+            record.attempts += 1
+            key = f"swarmcov-run-{record.spec.run_id}-{record.attempts}"
+            spec = record.spec
+            return client.submit(execute_run, spec.config, spec.seed, snapshot, key=key)
+
+        by_key = {}
+        futures = []
+        for record in todo:
+            fut = submit(record)
+            by_key[fut.key] = record
+            futures.append(fut)
+        pending = as_completed(futures)
+        del futures
+        last_write = time.monotonic()
+        for fut in pending:
+            record = by_key.pop(fut.key)
+            try:
+                outcome = fut.result()
+            except Exception as exc:  # the worker died, or the cluster lost the task
+                if record.attempts <= retries:
+                    new = submit(record)
+                    by_key[new.key] = record
+                    pending.add(new)
+                    continue
+                outcome = {
+                    "status": "failed",
+                    "error": f"{type(exc).__name__}: {exc} (after {record.attempts} attempts)",
+                }
+            finally:
+                fut.release()
+            if outcome["status"] == "ok":
+                target = runs_dir / record.spec.run_id
+                if not (target / "summary.json").is_file():
+                    write_files(target, outcome["files"])
+                record.status, record.summary, record.error = "ok", outcome["summary"], ""
+            else:
+                record.status, record.error = "failed", outcome["error"]
+                state["failed"] += 1
+            state["done"] += 1
+            if progress is not None:
+                progress(state["done"], len(records), state["failed"])
+            now = time.monotonic()
+            if now - last_write >= _TABLE_INTERVAL_S:
+                write_results(results_frame(records, keys), directory)
+                last_write = now
