@@ -286,6 +286,45 @@ def test_geodesic_relocation_is_direct_argmin(scene):
     )
 
 
+def test_geodesic_relocation_on_paper_scenario_with_finite_extension():
+    """Scenario 1 obstacles; distances to unreachable cells extended as the planner does:
+    ``d(q, c') + |c' - c|`` with ``c'`` the reachable cell nearest ``c`` (all finite)."""
+    obstacles = [(0.2, 0.2, 0.12), (0.8, 0.8, 0.12), (0.8, 0.2, 0.05), (0.2, 0.8, 0.05)]
+    world = World(spacing=0.04, obstacles=obstacles)
+    reach = world.reachable(RADIUS, CLEARANCE)
+    comp = world.components(RADIUS, CLEARANCE)
+    assert comp.max() == 1
+    allpairs = dijkstra(grid_graph(world, reach), directed=False)
+    cells = np.flatnonzero(reach.ravel())
+    euclid = np.linalg.norm(world.centres[:, None] - world.centres[None], axis=2)
+    nearest = cells[np.argmin(euclid[:, cells], axis=1)]
+    extended = allpairs[:, nearest] + euclid[nearest, np.arange(len(nearest))][None, :]
+
+    def geodesic(sources, targets):
+        return extended[np.ix_(sources, targets)]
+
+    def bump(m):
+        return np.exp(-np.sum((world.centres - m) ** 2, axis=1) / 0.04)
+
+    phi = 20 * (bump((0.2, 0.2)) + bump((0.8, 0.8))) + 7 * (bump((0.8, 0.2)) + bump((0.2, 0.8)))
+    phi = phi.reshape(world.shape)
+    gens = np.array([[0.2, 0.2], [0.8, 0.8], [0.8, 0.2], [0.2, 0.8], [0.5, 0.5], [0.5, 0.45]])
+    n = len(gens)
+    labels = voronoi(world, gens)
+    _, cen = mass_centroid(world, labels, phi, n, gens)
+    rc = np.ones(n, dtype=int)
+    new, moved = relocate_centroids(
+        world, labels, phi, cen, reach, rc, comp, distance="geodesic", geodesic=geodesic
+    )
+    assert moved[:4].all() and not moved[4:].any()
+    for i in range(4):
+        cand = np.flatnonzero(reach.ravel() & (labels.ravel() == i))
+        mass_cells = np.flatnonzero(labels.ravel() == i)
+        costs = (extended[np.ix_(cand, mass_cells)] ** 2) @ phi.ravel()[mass_cells]
+        k = world.flat_index(new[i : i + 1])[0]
+        assert costs[np.flatnonzero(cand == k)[0]] <= costs.min() * (1 + 1e-9)
+
+
 def test_geodesic_differs_from_euclidean_around_an_obstacle():
     """Mass on both sides of a disc: the geodesic choice goes round it, not next to it."""
     world = World(spacing=0.05, obstacles=[(0.5, 0.5, 0.3)])
