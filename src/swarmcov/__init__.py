@@ -1,3 +1,30 @@
-"""swarmcov: collision-free multi-robot coverage control with Gaussian Process estimation."""
+"""swarmcov: collision-free multi-robot coverage control with Gaussian Process estimation.
+
+>>> import swarmcov
+>>> config = swarmcov.load_scenario("scenario1")
+>>> result = swarmcov.run(config, seed=0)          # doctest: +SKIP
+>>> result.save("runs/scenario1")                  # doctest: +SKIP
+"""
 
 __version__ = "0.1.0"
+
+from .config import Config, apply_overrides  # noqa: E402
+from .errors import ConfigError  # noqa: E402
+from .estimation import GaussianProcess  # noqa: E402
+from .mission import run  # noqa: E402
+from .record import Result  # noqa: E402
+from .scenarios import list_scenarios, load_scenario  # noqa: E402
+from .world import World  # noqa: E402
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "GaussianProcess",
+    "Result",
+    "World",
+    "__version__",
+    "apply_overrides",
+    "list_scenarios",
+    "load_scenario",
+    "run",
+]

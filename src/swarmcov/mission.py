@@ -89,9 +89,9 @@ def run(
     phi_grid = phi(world.centres).reshape(world.shape)
     free = world.free
     reachable = world.reachable(r, c)
-    components = world.components(r, c)
     reach_free = reachable & free
     planner = GridPlanner(world, r, c)
+    components = planner.labels
     estimator = make_estimator(
         config.estimation.method,
         kernel=config.estimation.kernel,

@@ -1,0 +1,126 @@
+"""End-to-end missions: presets, reproducibility, the output contract."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from scipy.linalg import cho_factor, cho_solve
+
+import swarmcov
+from swarmcov.config import apply_overrides
+from swarmcov.errors import ConfigError
+from swarmcov.scenarios import list_scenarios, load_scenario
+
+SHORT = ["iterations=3", "navigation.timeout=2.0"]
+
+
+def _short(name, *extra):
+    return apply_overrides(load_scenario(name), [*SHORT, *extra])
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_every_preset_runs_safely(name):
+    result = swarmcov.run(_short(name), seed=1)
+    s = result.summary()
+    assert 1 <= s["iterations"] <= 3
+    assert s["collisions"] == 0
+    assert s["min_robot_clearance"] >= 0
+    assert s["min_obstacle_clearance"] >= 0
+    assert result.positions.shape == (result.steps + 1, s["robots"], 2)
+    assert len(result.measurements) == s["iterations"] * s["robots"]
+
+
+def _files_without_clock(result):
+    files = result.files()
+    summary = json.loads(files.pop("summary.json"))
+    summary.pop("wall_time_s")
+    rows = list(csv.DictReader(files.pop("metrics.csv").decode().splitlines()))
+    for row in rows:
+        for key in [k for k in row if k.startswith("t_")]:
+            row.pop(key)
+    return files, summary, rows
+
+
+def test_same_seed_same_bytes():
+    config = _short("scenario1")
+    a = _files_without_clock(swarmcov.run(config, seed=7))
+    b = _files_without_clock(swarmcov.run(config, seed=7))
+    assert a[0].keys() == b[0].keys()
+    for name in a[0]:
+        assert a[0][name] == b[0][name], name
+    assert a[1] == b[1] and a[2] == b[2]
+    c = _files_without_clock(swarmcov.run(config, seed=8))
+    assert c[0]["measurements.csv"] != a[0]["measurements.csv"]
+
+
+def test_outputs_follow_the_contract(tmp_path):
+    config = _short("scenario2", "robots=4")
+    result = swarmcov.run(config, seed=2)
+    out = result.save(tmp_path / "run")
+    names = {p.name for p in out.iterdir()}
+    assert names == {
+        "config.toml",
+        "summary.json",
+        "metrics.csv",
+        "measurements.csv",
+        "posterior.npz",
+        "trajectory.npz",
+        "snapshot.png",
+    }
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "swarmcov_version scenario seed robots strategy iterations mission_time_s wall_time_s "
+        "final_max_variance final_mean_variance final_cost_true final_cost_estimated final_mse "
+        "reached_variance_threshold min_robot_clearance min_obstacle_clearance collisions"
+    ).split():
+        assert key in summary, key
+    assert summary["reached_variance_threshold"] is None
+    traj = np.load(out / "trajectory.npz")
+    steps = traj["positions"].shape[0] - 1
+    assert summary["mission_time_s"] == pytest.approx(steps * config.navigation.dt)
+    assert traj["goals"].shape == (summary["iterations"], 4, 2)
+    assert traj["explore"].shape == (summary["iterations"], 4)
+    np.testing.assert_allclose(np.diff(traj["time"]), config.navigation.dt)
+    # min clearance in the summary is the minimum over the stored trajectory
+    p = traj["positions"]
+    d = np.linalg.norm(p[:, :, None] - p[:, None, :], axis=3) + np.eye(4) * 1e9
+    assert summary["min_robot_clearance"] == pytest.approx(d.min() - 2 * config.robots.radius)
+    # the posterior is the GP given exactly the recorded measurements (direct batch solve)
+    rows = np.loadtxt(out / "measurements.csv", delimiter=",", skiprows=1)
+    post = np.load(out / "posterior.npz")
+    x, y = rows[:, 2:4], rows[:, 4]
+    gx, gy = np.meshgrid(post["x"], post["y"])
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    scale, noise = float(post["scale"]), float(post["noise_variance"])
+
+    def k(a, b):
+        return np.exp(-np.sum((a[:, None] - b[None]) ** 2, axis=2) / scale)
+
+    f = cho_factor(k(x, x) + noise * np.eye(len(x)))
+    ks = k(x, grid)
+    mean = ks.T @ cho_solve(f, y)
+    var = 1 - np.sum(ks * cho_solve(f, ks), axis=0)
+    np.testing.assert_allclose(post["mean"].ravel(), mean, atol=1e-8)
+    np.testing.assert_allclose(post["variance"].ravel(), var, atol=1e-8)
+    # the resolved configuration re-runs to the same mission
+    again = swarmcov.run(swarmcov.load_scenario(str(out / "config.toml")), seed=2)
+    np.testing.assert_array_equal(again.positions, result.positions)
+
+
+def test_variance_threshold_stops_and_strategy2_runs():
+    config = _short("scenario3", "iterations=40", "strategy=2", "robots=6")
+    result = swarmcov.run(config, seed=0)
+    s = result.summary()
+    m = result.metrics
+    if s["reached_variance_threshold"]:
+        assert m["max_variance"][-1] < 0.5
+        assert np.all(m["max_variance"][:-1] >= 0.5)
+    else:
+        assert s["iterations"] == 40
+    assert s["collisions"] == 0
+
+
+def test_bad_seed():
+    with pytest.raises(ConfigError, match="seed"):
+        swarmcov.run(_short("scenario1"), seed=-1)
