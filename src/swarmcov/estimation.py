@@ -141,7 +141,8 @@ class _Growing:
     def append(self, rows: np.ndarray) -> None:
         need = self.n + rows.shape[0]
         if need > self._buf.shape[0]:
-            cap = max(need, 2 * self._buf.shape[0], 64)
+            # geometric growth with headroom: amortised O(1) copies per row, <= 1.5x memory
+            cap = max(need + need // 2, 64)
             buf = np.empty((cap, self._buf.shape[1]))
             buf[: self.n] = self._buf[: self.n]
             self._buf = buf
@@ -196,8 +197,14 @@ class _Factor:
             out[start:stop, start:stop] = diag
         return out
 
-    def extend(self, x: np.ndarray, y: np.ndarray, noise: np.ndarray) -> None:
-        """Append observations ``y`` at ``x`` with per-observation noise variances ``noise``."""
+    def extend(
+        self, x: np.ndarray, y: np.ndarray, noise: np.ndarray, bt: np.ndarray | None = None
+    ) -> None:
+        """Append observations ``y`` at ``x`` with per-observation noise variances ``noise``.
+
+        ``bt`` is ``L^{-1} K(X, x)`` ``(m, n)`` when the caller already has it (e.g. columns of
+        the grid's ``V`` for points of the grid); otherwise it is solved for.
+        """
         n = x.shape[0]
         if n == 0:
             return
@@ -205,7 +212,8 @@ class _Factor:
         k22 = self.k(x, x)
         k22[np.diag_indices(n)] += noise
         if m:
-            bt = self.forward_solve(self.k(self.x, x))  # (m, n): L11 B^T = K12
+            if bt is None:
+                bt = self.forward_solve(self.k(self.x, x))  # (m, n): L11 B^T = K12
             b = bt.T
             s = k22 - b @ bt
             r = y - b @ self.w
@@ -271,6 +279,11 @@ class _Factor:
         self._v = v
         self._gmean = v.view.T @ self.w
         self._gsumsq = np.einsum("ij,ij->j", v.view, v.view)
+
+    def grid_columns(self, idx: np.ndarray) -> np.ndarray:
+        """``L^{-1} K(X, grid[idx])`` ``(m, len(idx))``: columns of the stored ``V``."""
+        assert self._v is not None
+        return self._v.view[:, idx]
 
     def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
         if self._v is None:
@@ -485,7 +498,13 @@ class CellGaussianProcess:
         assert self._grid is not None
         cells, inverse, count = np.unique(idx, return_inverse=True, return_counts=True)
         total = np.bincount(inverse, weights=vals, minlength=cells.shape[0])
-        self._f.extend(self._grid[cells], total / count, self.noise_variance / count)
+        # the new rows are grid points, so L^{-1} K(X, new) is read off the grid's V
+        self._f.extend(
+            self._grid[cells],
+            total / count,
+            self.noise_variance / count,
+            bt=self._f.grid_columns(cells),
+        )
         np.add.at(self._counts, cells, count)
         np.add.at(self._sums, cells, total)
         self._n += pts.shape[0]
