@@ -1,0 +1,31 @@
+"""Navigation stage: HRVO velocities with a safety guarantee, and navigation-only runs."""
+
+from .base import Navigator
+from .hrvo import HRVONavigator, hrvo_cone
+from .registry import NAVIGATORS, make_navigator
+from .safety import safe_velocities
+from .simulate import (
+    PRESETS,
+    NavigationResult,
+    NavigationSpec,
+    circle_spec,
+    load_navigation,
+    preferred_velocities,
+    simulate,
+)
+
+__all__ = [
+    "NAVIGATORS",
+    "PRESETS",
+    "HRVONavigator",
+    "NavigationResult",
+    "NavigationSpec",
+    "Navigator",
+    "circle_spec",
+    "hrvo_cone",
+    "load_navigation",
+    "make_navigator",
+    "preferred_velocities",
+    "safe_velocities",
+    "simulate",
+]

@@ -1,0 +1,443 @@
+"""Numba kernels of the HRVO navigator: cone construction, velocity choice, safety scaling.
+
+Cones are stored in flat per-robot buffers. Each region is described by an apex ``a`` and two
+unit side directions ``s1`` (right side) and ``s2`` (left side); a velocity ``v`` lies strictly
+inside when ``det(s1, v - a) > 0`` and ``det(s2, v - a) < 0``. A half-plane is the degenerate
+cone ``s2 = -s1``. For the time-to-collision of the fallback each region also keeps a ``kind``:
+
+- ``CONE``: ray from the origin with direction ``v - a`` against the disc of centre ``cen`` and
+  radius ``rad`` (inside the cone exactly when the ray hits the disc);
+- ``DISC``: the same test for a pair already inside its clearance band (``rad`` is the hard
+  contact radius);
+- ``WALL``: outward normal ``cen`` and gap ``rad``; collision after ``gap / (v . n)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+CONE = 0
+DISC = 1
+WALL = 2
+
+# Below this value of sin(2 * half-angle) a cone is treated as the half-plane of an overlap:
+# the apex formula divides by it.
+_MIN_CONE_SIN = 1e-9
+# Relative tolerance of the speed limit for candidates lying on the speed circle.
+_SPEED_TOL = 1e-12
+# A pair's contact time must be below 1 - _STEP_TOL to count as a violation (avoids endless
+# rescaling by rounding noise; the endpoint error it allows is _STEP_TOL * |displacement|).
+_STEP_TOL = 1e-12
+# Pairs in contact keep |q|^2 (1 - _CONTACT_SLACK) as floor, so that sliding along a neighbour
+# with rounding noise in the normal component is not mistaken for approach (the distance may
+# dip by at most _CONTACT_SLACK / 2 relative).
+_CONTACT_SLACK = 1e-20
+
+
+@njit(cache=False)
+def _det(ax: float, ay: float, bx: float, by: float) -> float:
+    return ax * by - ay * bx
+
+
+@njit(cache=False)
+def cone_sides(ux: float, uy: float, radius: float):
+    """Right and left unit sides of the cone from the origin tangent to the disc ``D(u, R)``."""
+    dist = math.sqrt(ux * ux + uy * uy)
+    ang = math.atan2(uy, ux)
+    half = math.asin(radius / dist)
+    return (
+        math.cos(ang - half),
+        math.sin(ang - half),
+        math.cos(ang + half),
+        math.sin(ang + half),
+        half,
+    )
+
+
+@njit(cache=False)
+def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, half):
+    """Apex of HRVO_{A|B} (Snape et al. 2011).
+
+    The VO of B has apex ``v_B``; the RVO has apex ``(v_A + v_B) / 2`` and the same sides. When
+    ``v_A`` lies left of the RVO centre line (``det(u, v_A - v_B) > 0``) the HRVO keeps the RVO's
+    left side and the VO's right side, so its apex is their intersection; otherwise the mirror.
+    """
+    d = 2.0 * math.sin(half) * math.cos(half)
+    wx = vax - vbx
+    wy = vay - vby
+    if _det(ux, uy, wx, wy) > 0.0:
+        s = 0.5 * _det(wx, wy, s2x, s2y) / d
+        return vbx + s * s1x, vby + s * s1y
+    s = 0.5 * _det(s1x, s1y, wx, wy) / d
+    return vbx + s * s2x, vby + s * s2y
+
+
+@njit(cache=False)
+def _valid(cx, cy, e1, e2, k, apex, s1, s2):
+    for j in range(k):
+        if j == e1 or j == e2:
+            continue
+        px = cx - apex[j, 0]
+        py = cy - apex[j, 1]
+        if _det(s2[j, 0], s2[j, 1], px, py) < 0.0 and _det(s1[j, 0], s1[j, 1], px, py) > 0.0:
+            return False
+    return True
+
+
+@njit(cache=False)
+def _time_to_collision(vx, vy, k, apex, cen, rad, kind):
+    tmin = np.inf
+    for j in range(k):
+        if kind[j] == WALL:
+            vn = vx * cen[j, 0] + vy * cen[j, 1]
+            if vn > 0.0:
+                t = max(rad[j], 0.0) / vn
+                if t < tmin:
+                    tmin = t
+            continue
+        wx = vx - apex[j, 0]
+        wy = vy - apex[j, 1]
+        ux = cen[j, 0]
+        uy = cen[j, 1]
+        wu = wx * ux + wy * uy
+        if wu <= 0.0:
+            continue
+        cc = ux * ux + uy * uy - rad[j] * rad[j]
+        if cc <= 0.0:
+            tmin = 0.0
+            continue
+        a = wx * wx + wy * wy
+        disc = wu * wu - a * cc
+        if disc <= 0.0:
+            continue
+        t = cc / (wu + math.sqrt(disc))
+        if t < tmin:
+            tmin = t
+    return tmin
+
+
+@njit(cache=False)
+def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples):
+    """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21).
+
+    ``pad`` is added to every combined radius (and wall gap): it must exceed the safety
+    projection's margin, so that HRVO's grazing velocities are accepted by it.
+
+    Also returns a boolean ``(n,)`` telling which robots used the fallback.
+    """
+    n = p.shape[0]
+    m = obs.shape[0]
+    maxdeg = 0
+    for i in range(n):
+        deg = indptr[i + 1] - indptr[i]
+        if deg > maxdeg:
+            maxdeg = deg
+    cap = maxdeg + m + 4
+    apex = np.empty((cap, 2))
+    s1 = np.empty((cap, 2))
+    s2 = np.empty((cap, 2))
+    cen = np.empty((cap, 2))
+    rad = np.empty(cap)
+    kind = np.empty(cap, np.int64)
+    out = np.empty((n, 2))
+    fell_back = np.zeros(n, np.bool_)
+    r_rr = 2.0 * r + 2.0 * c + pad
+    vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
+    for i in range(n):
+        k = 0
+        pix = p[i, 0]
+        piy = p[i, 1]
+        vix = v[i, 0]
+        viy = v[i, 1]
+        # ---- robot-robot: HRVO cones, or a half-plane inside the clearance band
+        for jj in range(indptr[i], indptr[i + 1]):
+            j = indices[jj]
+            ux = p[j, 0] - pix
+            uy = p[j, 1] - piy
+            dist = math.sqrt(ux * ux + uy * uy)
+            cen[k, 0] = ux
+            cen[k, 1] = uy
+            made = False
+            if dist > r_rr:
+                a1x, a1y, a2x, a2y, half = cone_sides(ux, uy, r_rr)
+                if 2.0 * math.sin(half) * math.cos(half) > _MIN_CONE_SIN:
+                    ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, half)
+                    apex[k, 0] = ax
+                    apex[k, 1] = ay
+                    s1[k, 0] = a1x
+                    s1[k, 1] = a1y
+                    s2[k, 0] = a2x
+                    s2[k, 1] = a2y
+                    rad[k] = r_rr
+                    kind[k] = CONE
+                    made = True
+            if not made:
+                apex[k, 0] = 0.5 * (vix + v[j, 0])
+                apex[k, 1] = 0.5 * (viy + v[j, 1])
+                s1[k, 0] = uy / dist
+                s1[k, 1] = -ux / dist
+                s2[k, 0] = -uy / dist
+                s2[k, 1] = ux / dist
+                rad[k] = 2.0 * r
+                kind[k] = DISC
+            k += 1
+        # ---- static obstacles: VO with apex 0
+        for o in range(m):
+            ux = obs[o, 0] - pix
+            uy = obs[o, 1] - piy
+            big = r + obs[o, 2] + c + pad
+            dist = math.sqrt(ux * ux + uy * uy)
+            cen[k, 0] = ux
+            cen[k, 1] = uy
+            apex[k, 0] = 0.0
+            apex[k, 1] = 0.0
+            made = False
+            if dist > big:
+                a1x, a1y, a2x, a2y, half = cone_sides(ux, uy, big)
+                if 2.0 * math.sin(half) * math.cos(half) > _MIN_CONE_SIN:
+                    s1[k, 0] = a1x
+                    s1[k, 1] = a1y
+                    s2[k, 0] = a2x
+                    s2[k, 1] = a2y
+                    rad[k] = big
+                    kind[k] = CONE
+                    made = True
+            if not made:
+                s1[k, 0] = uy / dist
+                s1[k, 1] = -ux / dist
+                s2[k, 0] = -uy / dist
+                s2[k, 1] = ux / dist
+                rad[k] = r + obs[o, 2]
+                kind[k] = DISC
+            k += 1
+        # ---- domain walls: forbid v . n_out > max(gap, 0) / dt
+        if has_dom:
+            for wall in range(4):
+                if wall == 0:
+                    nx, ny, gap = -1.0, 0.0, pix - dom[0]
+                elif wall == 1:
+                    nx, ny, gap = 1.0, 0.0, dom[1] - pix
+                elif wall == 2:
+                    nx, ny, gap = 0.0, -1.0, piy - dom[2]
+                else:
+                    nx, ny, gap = 0.0, 1.0, dom[3] - piy
+                gap = gap - r - c - pad
+                b = max(gap, 0.0) / dt
+                apex[k, 0] = b * nx
+                apex[k, 1] = b * ny
+                s1[k, 0] = ny
+                s1[k, 1] = -nx
+                s2[k, 0] = -ny
+                s2[k, 1] = nx
+                cen[k, 0] = nx
+                cen[k, 1] = ny
+                rad[k] = gap
+                kind[k] = WALL
+                k += 1
+        # ---- candidates (eq. 18-19), nearest valid one to v_des
+        vdx = pref[i, 0]
+        vdy = pref[i, 1]
+        sp2 = vdx * vdx + vdy * vdy
+        if sp2 > vmax * vmax:
+            f = vmax / math.sqrt(sp2)
+            vdx *= f
+            vdy *= f
+        best = np.inf
+        bx = 0.0
+        by = 0.0
+        if _valid(vdx, vdy, -1, -1, k, apex, s1, s2):
+            best = 0.0
+            bx = vdx
+            by = vdy
+        if best > 0.0:
+            # projections of v_des on each side
+            for j in range(k):
+                qx = vdx - apex[j, 0]
+                qy = vdy - apex[j, 1]
+                for side in range(2):
+                    if side == 0:
+                        sx = s1[j, 0]
+                        sy = s1[j, 1]
+                        dot = qx * sx + qy * sy
+                        inner = _det(sx, sy, qx, qy) > 0.0
+                    else:
+                        sx = s2[j, 0]
+                        sy = s2[j, 1]
+                        dot = qx * sx + qy * sy
+                        inner = _det(sx, sy, qx, qy) < 0.0
+                    if dot > 0.0 and inner:
+                        cx = apex[j, 0] + dot * sx
+                        cy = apex[j, 1] + dot * sy
+                        dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                        if (
+                            dd < best
+                            and cx * cx + cy * cy <= vmax2
+                            and _valid(cx, cy, j, j, k, apex, s1, s2)
+                        ):
+                            best = dd
+                            bx = cx
+                            by = cy
+            # sides against the speed circle
+            for j in range(k):
+                ax = apex[j, 0]
+                ay = apex[j, 1]
+                for side in range(2):
+                    if side == 0:
+                        sx = s1[j, 0]
+                        sy = s1[j, 1]
+                    else:
+                        sx = s2[j, 0]
+                        sy = s2[j, 1]
+                    dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
+                    if dsc <= 0.0:
+                        continue
+                    root = math.sqrt(dsc)
+                    base = -(ax * sx + ay * sy)
+                    for sign in range(2):
+                        t = base + root if sign == 0 else base - root
+                        if t < 0.0:
+                            continue
+                        cx = ax + t * sx
+                        cy = ay + t * sy
+                        dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                        if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2):
+                            best = dd
+                            bx = cx
+                            by = cy
+            # sides against each other
+            for a in range(k - 1):
+                for b2 in range(a + 1, k):
+                    dax = apex[b2, 0] - apex[a, 0]
+                    day = apex[b2, 1] - apex[a, 1]
+                    for sa in range(2):
+                        if sa == 0:
+                            ex = s1[a, 0]
+                            ey = s1[a, 1]
+                        else:
+                            ex = s2[a, 0]
+                            ey = s2[a, 1]
+                        for sb in range(2):
+                            if sb == 0:
+                                fx = s1[b2, 0]
+                                fy = s1[b2, 1]
+                            else:
+                                fx = s2[b2, 0]
+                                fy = s2[b2, 1]
+                            d = _det(ex, ey, fx, fy)
+                            if d == 0.0:
+                                continue
+                            s = _det(dax, day, fx, fy) / d
+                            t = _det(dax, day, ex, ey) / d
+                            if s < 0.0 or t < 0.0:
+                                continue
+                            cx = apex[a, 0] + s * ex
+                            cy = apex[a, 1] + s * ey
+                            dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                            if (
+                                dd < best
+                                and cx * cx + cy * cy <= vmax2
+                                and _valid(cx, cy, a, b2, k, apex, s1, s2)
+                            ):
+                                best = dd
+                                bx = cx
+                                by = cy
+        if best == np.inf:
+            # ---- fallback (eq. 20-21): least penalty over sampled admissible velocities
+            fell_back[i] = True
+            bestp = np.inf
+            ns = samples.shape[0]
+            for q in range(ns + 1):
+                if q < ns:
+                    cx = vmax * samples[q, 0]
+                    cy = vmax * samples[q, 1]
+                else:
+                    cx = vdx
+                    cy = vdy
+                tc = _time_to_collision(cx, cy, k, apex, cen, rad, kind)
+                dev = math.sqrt((cx - vdx) ** 2 + (cy - vdy) ** 2)
+                if tc == np.inf:
+                    pen = dev
+                elif tc <= 0.0:
+                    pen = np.inf
+                else:
+                    pen = w / tc + dev
+                if pen < bestp or (q == 0 and pen == np.inf):
+                    bestp = pen
+                    bx = cx
+                    by = cy
+        out[i, 0] = bx
+        out[i, 1] = by
+    return out, fell_back
+
+
+@njit(cache=False)
+def _pair_contact(qx, qy, ex, ey, c0):
+    """Largest ``s`` in [0, 1] with ``|q + s' e|^2 - thr^2 >= 0`` for all ``s' <= s``.
+
+    ``c0 = |q|^2 - thr^2 >= 0``. Returns 1.0 when the whole segment is clear.
+    """
+    b = qx * ex + qy * ey
+    if b >= 0.0:
+        return 1.0
+    a = ex * ex + ey * ey
+    if a == 0.0:
+        return 1.0
+    disc = b * b - a * c0
+    if disc <= 0.0:
+        return 1.0
+    s = c0 / (-b + math.sqrt(disc))
+    if s >= 1.0 - _STEP_TOL:
+        return 1.0
+    return max(s, 0.0)
+
+
+@njit(cache=False)
+def scale_pairs(p, d, alpha, pi, pj, thr, max_sweeps):
+    """Shrink the step fractions ``alpha`` (in place) until no listed pair comes closer than
+    ``thr`` (or its current distance, when that is smaller) along the straight step.
+
+    ``p`` positions ``(n, 2)``, ``d`` full-step displacements ``(n, 2)``. Sweeps scale both robots
+    of a violating pair to its contact fraction; if ``max_sweeps`` do not settle, robots of
+    still-violating pairs are stopped, which terminates because stopping both robots of a pair
+    restores its safe current state. Returns the number of sweeps used.
+    """
+    npairs = pi.shape[0]
+    c0 = np.empty(npairs)
+    thr2 = thr * thr
+    for k in range(npairs):
+        qx = p[pi[k], 0] - p[pj[k], 0]
+        qy = p[pi[k], 1] - p[pj[k], 1]
+        qq = qx * qx + qy * qy
+        c0[k] = max(qq - thr2, _CONTACT_SLACK * qq)
+    sweeps = 0
+    changed = True
+    while changed and sweeps < max_sweeps:
+        changed = False
+        sweeps += 1
+        for k in range(npairs):
+            i = pi[k]
+            j = pj[k]
+            ex = alpha[i] * d[i, 0] - alpha[j] * d[j, 0]
+            ey = alpha[i] * d[i, 1] - alpha[j] * d[j, 1]
+            s = _pair_contact(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], ex, ey, c0[k])
+            if s < 1.0:
+                alpha[i] *= s
+                alpha[j] *= s
+                changed = True
+    while changed:
+        changed = False
+        sweeps += 1
+        for k in range(npairs):
+            i = pi[k]
+            j = pj[k]
+            ex = alpha[i] * d[i, 0] - alpha[j] * d[j, 0]
+            ey = alpha[i] * d[i, 1] - alpha[j] * d[j, 1]
+            s = _pair_contact(p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], ex, ey, c0[k])
+            if s < 1.0:
+                alpha[i] = 0.0
+                alpha[j] = 0.0
+                changed = True
+    return sweeps

@@ -1,0 +1,268 @@
+"""HRVO navigation (paper Sections 2C and 3C, method notes section 6) with a safety projection.
+
+One call of :meth:`HRVONavigator.step` does, for all robots at once:
+
+1. neighbour search (``scipy.spatial.cKDTree``: the ``max_neighbors`` nearest within
+   ``neighbor_distance``);
+2. regions: for each neighbour B the HRVO of Snape et al. (combined radius ``R = 2 r + 2 c``, VO
+   apex ``v_B``, half-angle ``asin(R / |u|)``, RVO apex ``(v_A + v_B) / 2``, HRVO apex where the
+   RVO side on the side of the RVO centre line holding ``v_A`` meets the VO side on the other);
+   a pair already closer than ``R`` gets the half-plane ``(v - (v_A + v_B)/2) . u > 0`` as in the
+   reference library. Every obstacle (combined radius ``r + r_o + c``) is a VO with apex 0, never
+   crowded out by the neighbour limit. Each domain wall forbids ``v . n_out > max(gap, 0) / dt``
+   (``gap`` = distance to the wall minus ``r + c``): the wall is not reached within one step;
+3. choice (eq. 18-19): ``v_des`` if free, else the free candidate nearest to it among the
+   projections of ``v_des`` on every side, the sides' intersections with the speed circle and
+   with each other (the candidate set of the reference HRVO library);
+4. fallback (eq. 20-21), when no candidate is free: the admissible velocity minimising
+   ``w / tc(v) + |v - v_des|`` over a fixed sample of the speed disc plus ``v_des``;
+   ``tc`` is the time to first collision with any region's disc (or wall);
+5. safety projection (:mod:`swarmcov.navigation.safety`): each velocity is scaled down so that no
+   two robots come closer than ``2 r``, no robot closer than ``r_o + r`` to an obstacle centre
+   and no disc leaves the domain, during the whole step. This is the guarantee; HRVO alone does
+   not give it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..errors import ConfigError
+from ._kernels import cone_sides, hrvo_apex, hrvo_select
+from .safety import safe_velocities, safety_margin
+
+__all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
+
+# HRVO pads every combined radius by this many safety margins, so that the velocities it
+# chooses (tangent to its regions) keep more than the margin the safety projection enforces.
+_PAD_MARGINS = 4.0
+
+
+def fallback_samples(count: int) -> np.ndarray:
+    """``count`` points spread evenly over the unit disc (Vogel's spiral), ``(count, 2)``.
+
+    The first point is the origin (the always-admissible standstill).
+    """
+    k = np.arange(count)
+    rho = np.sqrt(k / max(count - 1, 1))
+    theta = k * math.pi * (3.0 - math.sqrt(5.0))
+    return np.column_stack([rho * np.cos(theta), rho * np.sin(theta)])
+
+
+def hrvo_cone(
+    p_a: np.ndarray, v_a: np.ndarray, p_b: np.ndarray, v_b: np.ndarray, combined_radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """HRVO_{A|B} of two robots farther apart than ``combined_radius``.
+
+    Returns ``(apex, right_side, left_side)``, each ``(2,)``; sides are unit vectors.
+    """
+    u = np.asarray(p_b, dtype=float) - np.asarray(p_a, dtype=float)
+    if float(np.hypot(*u)) <= combined_radius:
+        raise ConfigError(
+            f"hrvo_cone: robots {float(np.hypot(*u))} apart, need > combined radius "
+            f"{combined_radius}"
+        )
+    s1x, s1y, s2x, s2y, half = cone_sides(float(u[0]), float(u[1]), float(combined_radius))
+    ax, ay = hrvo_apex(
+        float(v_a[0]),
+        float(v_a[1]),
+        float(v_b[0]),
+        float(v_b[1]),
+        float(u[0]),
+        float(u[1]),
+        s1x,
+        s1y,
+        s2x,
+        s2y,
+        half,
+    )
+    return np.array([ax, ay]), np.array([s1x, s1y]), np.array([s2x, s2y])
+
+
+def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: must be a number, got {value!r}") from None
+    ok = x >= 0 if allow_zero else x > 0
+    if not (math.isfinite(x) and ok):
+        raise ConfigError(f"{name}: must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+    return x
+
+
+def _as_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and len(arr) != n):
+        want = "(n, 2)" if n is None else f"({n}, 2)"
+        raise ConfigError(f"{name}: must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name}: values must be finite")
+    return np.ascontiguousarray(arr)
+
+
+class HRVONavigator:
+    """Hybrid Reciprocal Velocity Obstacle navigator with an exact safety projection.
+
+    Parameters
+    ----------
+    radius, clearance:
+        Robot radius ``r`` and planning clearance ``c`` (HRVO uses ``R = 2 r + 2 c``; the safety
+        projection guarantees ``2 r``).
+    v_max, dt:
+        Speed limit and time step.
+    obstacles:
+        ``(m, 3)`` array of ``(x, y, radius)``.
+    domain:
+        ``(xmin, xmax, ymin, ymax)`` the discs must stay inside, or ``None`` (unbounded).
+    neighbor_distance:
+        Only robots closer than this are neighbours; ``None`` means unlimited.
+    max_neighbors:
+        At most this many nearest neighbours; ``None`` means all within ``neighbor_distance``.
+    w:
+        Weight of ``1 / tc`` in the fallback penalty (eq. 20).
+    samples:
+        Number of sampled velocities of the fallback.
+    """
+
+    def __init__(
+        self,
+        *,
+        radius: float,
+        clearance: float = 0.0,
+        v_max: float,
+        dt: float,
+        obstacles: Any = None,
+        domain: tuple[float, float, float, float] | None = None,
+        neighbor_distance: float | None = None,
+        max_neighbors: int | None = None,
+        w: float = 1.0,
+        samples: int = 256,
+    ) -> None:
+        self.radius = _positive("radius", radius)
+        self.clearance = _positive("clearance", clearance, allow_zero=True)
+        self.v_max = _positive("v_max", v_max)
+        self.dt = _positive("dt", dt)
+        self.w = _positive("w", w, allow_zero=True)
+        obs = np.zeros((0, 3)) if obstacles is None else np.asarray(obstacles, dtype=float)
+        if obs.size == 0:
+            obs = np.zeros((0, 3))
+        if obs.ndim != 2 or obs.shape[1] != 3 or not np.all(np.isfinite(obs)):
+            raise ConfigError(f"obstacles: must be finite (m, 3) [x, y, radius], got {obs.shape}")
+        if np.any(obs[:, 2] <= 0):
+            raise ConfigError("obstacles: every radius must be > 0")
+        self.obstacles = np.ascontiguousarray(obs)
+        if domain is not None:
+            dom = tuple(float(x) for x in domain)
+            if len(dom) != 4 or not all(math.isfinite(x) for x in dom):
+                raise ConfigError(f"domain: must be finite (xmin, xmax, ymin, ymax), got {domain}")
+            if not (dom[1] - dom[0] > 2 * self.radius and dom[3] - dom[2] > 2 * self.radius):
+                raise ConfigError(f"domain: must be wider and taller than a robot, got {domain}")
+            self.domain: tuple[float, float, float, float] | None = dom  # type: ignore[assignment]
+        else:
+            self.domain = None
+        self.neighbor_distance = (
+            None if neighbor_distance is None else _positive("neighbor_distance", neighbor_distance)
+        )
+        if max_neighbors is not None and (
+            isinstance(max_neighbors, bool) or int(max_neighbors) != max_neighbors
+        ):
+            raise ConfigError(f"max_neighbors: must be an integer >= 0, got {max_neighbors!r}")
+        if max_neighbors is not None and max_neighbors < 0:
+            raise ConfigError(f"max_neighbors: must be >= 0, got {max_neighbors}")
+        self.max_neighbors = None if max_neighbors is None else int(max_neighbors)
+        if isinstance(samples, bool) or int(samples) != samples or samples < 1:
+            raise ConfigError(f"samples: must be an integer >= 1, got {samples!r}")
+        self.samples = int(samples)
+        self._samples = fallback_samples(self.samples)
+        self._dom_arr = np.zeros(4) if self.domain is None else np.array(self.domain)
+        self.fallback_count_ = 0
+
+    # ----------------------------------------------------------------- neighbours
+    def _neighbors(self, tree: cKDTree, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CSR ``(indptr (n+1,), indices)`` of each robot's neighbours."""
+        n = len(p)
+        dist = math.inf if self.neighbor_distance is None else self.neighbor_distance
+        if n < 2 or self.max_neighbors == 0:
+            return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if self.max_neighbors is not None and self.max_neighbors < n - 1:
+            _, idx = tree.query(p, k=self.max_neighbors + 1, distance_upper_bound=dist)
+            keep = (idx < n) & (idx != np.arange(n)[:, None])
+            counts = keep.sum(axis=1)
+            indices = idx[keep]
+        elif math.isinf(dist):
+            full = np.broadcast_to(np.arange(n), (n, n))
+            keep = ~np.eye(n, dtype=bool)
+            counts = np.full(n, n - 1)
+            indices = full[keep]
+        else:
+            pairs = tree.query_pairs(dist, output_type="ndarray")
+            both = np.concatenate([pairs, pairs[:, ::-1]]) if len(pairs) else pairs
+            order = np.argsort(both[:, 0], kind="stable") if len(both) else np.zeros(0, int)
+            both = both[order]
+            counts = np.bincount(both[:, 0], minlength=n) if len(both) else np.zeros(n, int)
+            indices = both[:, 1] if len(both) else np.zeros(0, int)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        return indptr, np.ascontiguousarray(indices, dtype=np.int64)
+
+    # ----------------------------------------------------------------------- step
+    def step(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
+        """New velocities ``(n, 2)`` for robots at ``positions`` ``(n, 2)`` moving at
+        ``velocities`` ``(n, 2)`` and wishing ``preferred`` ``(n, 2)``.
+
+        If ``positions`` is a safe state, ``positions + dt * result`` is safe too and every
+        result speed is at most ``v_max``.
+        """
+        p = _as_points("positions", positions)
+        n = len(p)
+        v = _as_points("velocities", velocities, n)
+        pref = _as_points("preferred", preferred, n)
+        v = _clip_speed(v, self.v_max)
+        pref = _clip_speed(pref, self.v_max)
+        if n == 0:
+            return np.zeros((0, 2))
+        tree = cKDTree(p)
+        indptr, indices = self._neighbors(tree, p)
+        chosen, fell_back = hrvo_select(
+            p,
+            v,
+            pref,
+            indptr,
+            indices,
+            self.obstacles,
+            self._dom_arr,
+            self.domain is not None,
+            self.radius,
+            self.clearance,
+            _PAD_MARGINS * safety_margin(p, self.radius),
+            self.v_max,
+            self.dt,
+            self.w,
+            self._samples,
+        )
+        self.fallback_count_ = int(np.count_nonzero(fell_back))
+        chosen[~np.all(np.isfinite(chosen), axis=1)] = 0.0
+        chosen = _clip_speed(chosen, self.v_max)
+        return safe_velocities(
+            p,
+            chosen,
+            radius=self.radius,
+            dt=self.dt,
+            obstacles=self.obstacles,
+            domain=self.domain,
+            tree=tree,
+        )
+
+
+def _clip_speed(v: np.ndarray, vmax: float) -> np.ndarray:
+    speed = np.sqrt(np.einsum("ij,ij->i", v, v))
+    over = speed > vmax
+    if not np.any(over):
+        return v
+    out = v.copy()
+    out[over] *= (vmax / speed[over])[:, None]
+    return out

@@ -1,0 +1,116 @@
+"""Exact safety projection: the last word on every velocity a navigator returns.
+
+Given a safe state (robot centres at least ``2 r`` apart, at least ``r_o + r`` from every
+obstacle centre, discs inside the domain) and proposed velocities, :func:`safe_velocities`
+scales each robot's velocity by a fraction ``alpha_i`` in ``[0, 1]`` so that along the straight
+step ``p + s dt alpha v``, ``s`` in ``[0, 1]``, (neighbours moving too) no pair, obstacle or wall
+constraint is violated. Zero velocity is always safe, so a solution exists; the pair iteration
+only shrinks fractions and ends by stopping robots of pairs that do not settle.
+
+Constraints are kept with a tiny margin ``m`` (``MARGIN_REL`` times the coordinate scale) so
+that rounding in ``p + dt v`` cannot push a clearance below zero; a pair or obstacle already
+closer than ``threshold + m`` keeps its current distance as threshold (it may move apart or
+slide, never closer).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._kernels import _CONTACT_SLACK, scale_pairs
+
+__all__ = ["MARGIN_REL", "safe_velocities", "safety_margin"]
+
+MARGIN_REL = 1e-9
+_MAX_SWEEPS = 64
+
+
+def safety_margin(positions: np.ndarray, radius: float) -> float:
+    """The numerical margin kept on top of every hard constraint."""
+    scale = max(radius, float(np.max(np.abs(positions))) if positions.size else 0.0, 1.0)
+    return MARGIN_REL * scale
+
+
+def _ray_fraction(q: np.ndarray, e: np.ndarray, thr: np.ndarray) -> np.ndarray:
+    """Largest ``s`` in [0, 1] keeping ``|q + s' e| >= min(thr, |q|)`` for ``s' <= s``.
+
+    Arrays broadcast over leading axes; ``q`` and ``e`` end in an axis of length 2.
+    """
+    qq = np.einsum("...k,...k->...", q, q)
+    c0 = np.maximum(qq - thr * thr, _CONTACT_SLACK * qq)
+    b = np.einsum("...k,...k->...", q, e)
+    a = np.einsum("...k,...k->...", e, e)
+    disc = b * b - a * c0
+    hit = (b < 0.0) & (a > 0.0) & (disc > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(hit, c0 / (-b + np.sqrt(np.where(hit, disc, 0.0))), 1.0)
+    return np.clip(s, 0.0, 1.0)
+
+
+def static_fractions(
+    positions: np.ndarray,
+    disp: np.ndarray,
+    radius: float,
+    obstacles: np.ndarray,
+    domain: tuple[float, float, float, float] | None,
+    margin: float,
+) -> np.ndarray:
+    """Step fractions ``(n,)`` allowed by obstacles and domain walls alone."""
+    alpha = np.ones(len(positions))
+    if len(obstacles):
+        q = positions[:, None, :] - obstacles[None, :, :2]
+        thr = (obstacles[:, 2] + radius + margin)[None, :]
+        e = np.broadcast_to(disp[:, None, :], q.shape)
+        alpha = np.minimum(alpha, _ray_fraction(q, e, thr).min(axis=1))
+    if domain is not None:
+        lo = np.array([domain[0], domain[2]])
+        hi = np.array([domain[1], domain[3]])
+        gap_lo = np.maximum(positions - lo - radius - margin, 0.0)
+        gap_hi = np.maximum(hi - positions - radius - margin, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lim = np.where(disp < 0.0, gap_lo / -disp, np.where(disp > 0.0, gap_hi / disp, np.inf))
+        alpha = np.minimum(alpha, np.minimum(lim.min(axis=1), 1.0))
+    return alpha
+
+
+def safe_velocities(
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    *,
+    radius: float,
+    dt: float,
+    obstacles: np.ndarray,
+    domain: tuple[float, float, float, float] | None,
+    tree: cKDTree | None = None,
+) -> np.ndarray:
+    """Scale ``velocities`` ``(n, 2)`` so that the step ``positions + dt * v`` stays safe.
+
+    ``positions`` must be a safe state. Returns new ``(n, 2)`` velocities, each a non-negative
+    multiple (at most 1) of the proposed one.
+    """
+    p = np.ascontiguousarray(positions, dtype=float)
+    v = np.ascontiguousarray(velocities, dtype=float)
+    n = len(p)
+    if n == 0:
+        return v.copy()
+    margin = safety_margin(p, radius)
+    disp = dt * v
+    alpha = static_fractions(p, disp, radius, obstacles, domain, margin)
+    if n > 1:
+        step = float(np.sqrt(np.max(np.einsum("ij,ij->i", disp, disp))))
+        reach = 2.0 * radius + margin + 2.0 * step * (1.0 + 1e-9) + margin
+        if tree is None:
+            tree = cKDTree(p)
+        pairs = tree.query_pairs(reach, output_type="ndarray")
+        if len(pairs):
+            scale_pairs(
+                p,
+                disp,
+                alpha,
+                np.ascontiguousarray(pairs[:, 0]),
+                np.ascontiguousarray(pairs[:, 1]),
+                2.0 * radius + margin,
+                _MAX_SWEEPS,
+            )
+    return v * alpha[:, None]

@@ -1,0 +1,433 @@
+"""Navigation-only simulation: robots drive from starts to goals with the HRVO navigator.
+
+Presets
+-------
+``circle``: the HRVO literature benchmark. ``robots`` (default 250) robots evenly on a circle of
+radius 200 (enlarged to keep an arc spacing of at least ``3 r`` when there are too many robots
+for it), each going to the antipodal point; radius 1.5, clearance 0, preferred speed 1 toward
+the goal (distance / dt when closer than one step), maximum speed 2, dt 0.25, neighbour distance
+15, at most 10 neighbours, arrived within 1.5 of the goal, no obstacles, unbounded domain; the
+run ends when all robots are within the goal radius or after 4 times the straight-line time.
+
+TOML file
+---------
+Every key is optional except ``robots.starts`` and ``robots.goals``; an unknown key is an error::
+
+    [robots]
+    starts = [[0.1, 0.1], [0.9, 0.9]]   # (n, 2)
+    goals = [[0.9, 0.9], [0.1, 0.1]]    # (n, 2)
+    radius = 0.02
+    clearance = 0.01
+    v_pref = 0.2                        # preferred speed
+    v_max = 0.2
+
+    [navigation]
+    dt = 0.05
+    neighbor_distance = 0.5             # omit for unlimited
+    max_neighbors = 10                  # omit for all
+    goal_radius = 0.01
+    max_steps = 2000
+    preferred = "constant"              # or "proportional": -k_prop (p - goal), clipped
+    k_prop = 3.0
+    w = 1.0
+
+    [world]
+    domain = [0.0, 1.0, 0.0, 1.0]       # omit for unbounded
+    obstacles = [[0.5, 0.5, 0.1]]       # (m, 3) of x, y, radius
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .. import __version__
+from ..errors import ConfigError
+from ..io import atomic_output_dir, write_json
+from .hrvo import HRVONavigator, _as_points, _positive
+
+__all__ = [
+    "PRESETS",
+    "PREFERRED_RULES",
+    "NavigationResult",
+    "NavigationSpec",
+    "circle_spec",
+    "load_navigation",
+    "preferred_velocities",
+    "simulate",
+]
+
+PREFERRED_RULES = ("constant", "proportional")
+
+
+@dataclass(frozen=True, eq=False)
+class NavigationSpec:
+    """A navigation run. Arrays: ``starts``, ``goals`` ``(n, 2)``; ``obstacles`` ``(m, 3)``."""
+
+    starts: np.ndarray
+    goals: np.ndarray
+    radius: float = 1.5
+    clearance: float = 0.0
+    v_pref: float = 1.0
+    v_max: float = 2.0
+    dt: float = 0.25
+    neighbor_distance: float | None = 15.0
+    max_neighbors: int | None = 10
+    goal_radius: float = 1.5
+    max_steps: int = 1000
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    domain: tuple[float, float, float, float] | None = None
+    preferred: str = "constant"
+    k_prop: float = 3.0
+    w: float = 1.0
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        starts = _as_points("robots.starts", self.starts)
+        goals = _as_points("robots.goals", self.goals, len(starts))
+        for key in ("radius", "v_pref", "v_max", "goal_radius"):
+            object.__setattr__(self, key, _positive(f"robots.{key}", getattr(self, key)))
+        object.__setattr__(
+            self, "clearance", _positive("robots.clearance", self.clearance, allow_zero=True)
+        )
+        object.__setattr__(self, "dt", _positive("navigation.dt", self.dt))
+        object.__setattr__(self, "k_prop", _positive("navigation.k_prop", self.k_prop))
+        object.__setattr__(self, "w", _positive("navigation.w", self.w, allow_zero=True))
+        if self.v_pref > self.v_max:
+            raise ConfigError(
+                f"robots.v_pref: must not exceed v_max = {self.v_max}, got {self.v_pref}"
+            )
+        if isinstance(self.max_steps, bool) or int(self.max_steps) != self.max_steps:
+            raise ConfigError(f"navigation.max_steps: must be an integer, got {self.max_steps!r}")
+        if self.max_steps < 1:
+            raise ConfigError(f"navigation.max_steps: must be >= 1, got {self.max_steps}")
+        object.__setattr__(self, "max_steps", int(self.max_steps))
+        if self.preferred not in PREFERRED_RULES:
+            raise ConfigError(
+                f"navigation.preferred: must be one of {', '.join(PREFERRED_RULES)}, "
+                f"got {self.preferred!r}"
+            )
+        # the navigator validates obstacles, domain, neighbour settings
+        try:
+            nav = self.navigator()
+        except ConfigError as exc:
+            raise ConfigError(f"navigation/world: {exc}") from None
+        object.__setattr__(self, "obstacles", nav.obstacles)
+        object.__setattr__(self, "domain", nav.domain)
+        r = self.radius
+        for key, pts in (("robots.starts", starts), ("robots.goals", goals)):
+            if len(nav.obstacles):
+                d = np.linalg.norm(pts[:, None, :] - nav.obstacles[None, :, :2], axis=2)
+                bad = np.argwhere(d < nav.obstacles[None, :, 2] + r)
+                if len(bad):
+                    i, o = bad[0]
+                    raise ConfigError(f"{key}[{i}]: robot disc overlaps obstacle {o}")
+            if nav.domain is not None:
+                xmin, xmax, ymin, ymax = nav.domain
+                inside = (
+                    (pts[:, 0] - r >= xmin)
+                    & (pts[:, 0] + r <= xmax)
+                    & (pts[:, 1] - r >= ymin)
+                    & (pts[:, 1] + r <= ymax)
+                )
+                if not np.all(inside):
+                    i = int(np.argmin(inside))
+                    raise ConfigError(f"{key}[{i}]: robot disc leaves the domain {nav.domain}")
+        if len(starts) > 1:
+            dist, idx = cKDTree(starts).query(starts, k=2)
+            if np.min(dist[:, 1]) < 2 * r:
+                i = int(np.argmin(dist[:, 1]))
+                raise ConfigError(
+                    f"robots.starts[{i}]: overlaps robot {int(idx[i, 1])} "
+                    f"(centres {dist[i, 1]:.6g} apart, need >= 2 * radius = {2 * r})"
+                )
+        starts.setflags(write=False)
+        goals.setflags(write=False)
+        object.__setattr__(self, "starts", starts)
+        object.__setattr__(self, "goals", goals)
+
+    @property
+    def robots(self) -> int:
+        return len(self.starts)
+
+    def navigator(self) -> HRVONavigator:
+        return HRVONavigator(
+            radius=self.radius,
+            clearance=self.clearance,
+            v_max=self.v_max,
+            dt=self.dt,
+            obstacles=self.obstacles,
+            domain=self.domain,
+            neighbor_distance=self.neighbor_distance,
+            max_neighbors=self.max_neighbors,
+            w=self.w,
+        )
+
+    def parameters(self) -> dict[str, Any]:
+        """Scalar parameters, JSON-friendly (for provenance)."""
+        return {
+            "name": self.name,
+            "robots": self.robots,
+            "radius": self.radius,
+            "clearance": self.clearance,
+            "v_pref": self.v_pref,
+            "v_max": self.v_max,
+            "dt": self.dt,
+            "neighbor_distance": self.neighbor_distance,
+            "max_neighbors": self.max_neighbors,
+            "goal_radius": self.goal_radius,
+            "max_steps": self.max_steps,
+            "obstacles": self.obstacles.tolist(),
+            "domain": None if self.domain is None else list(self.domain),
+            "preferred": self.preferred,
+            "k_prop": self.k_prop,
+            "w": self.w,
+        }
+
+
+def preferred_velocities(spec: NavigationSpec, positions: np.ndarray) -> np.ndarray:
+    """Preferred velocities ``(n, 2)`` toward the goals by ``spec.preferred``.
+
+    ``constant``: speed ``v_pref`` toward the goal, ``(goal - p) / dt`` when closer than one step.
+    ``proportional`` (paper eq. 16): ``-k_prop (p - goal)``, clipped to ``v_pref``.
+    """
+    to_goal = spec.goals - positions
+    dist = np.sqrt(np.einsum("ij,ij->i", to_goal, to_goal))
+    if spec.preferred == "constant":
+        with np.errstate(divide="ignore", invalid="ignore"):
+            far = spec.v_pref * to_goal / dist[:, None]
+        near = dist <= spec.v_pref * spec.dt
+        return np.where(near[:, None], to_goal / spec.dt, far)
+    v = spec.k_prop * to_goal
+    speed = spec.k_prop * dist
+    over = speed > spec.v_pref
+    v[over] *= (spec.v_pref / speed[over])[:, None]
+    return v
+
+
+def circle_spec(robots: int = 250, circle_radius: float = 200.0) -> NavigationSpec:
+    """The ``circle`` preset (see the module docstring)."""
+    if isinstance(robots, bool) or int(robots) != robots or robots < 1:
+        raise ConfigError(f"robots: must be an integer >= 1, got {robots!r}")
+    robots = int(robots)
+    radius = 1.5
+    circle_radius = max(circle_radius, robots * 3 * radius / (2 * math.pi))
+    ang = 2 * math.pi * np.arange(robots) / robots
+    starts = circle_radius * np.column_stack([np.cos(ang), np.sin(ang)])
+    v_pref, dt = 1.0, 0.25
+    straight_steps = 2 * circle_radius / v_pref / dt
+    return NavigationSpec(
+        starts=starts,
+        goals=-starts,
+        radius=radius,
+        clearance=0.0,
+        v_pref=v_pref,
+        v_max=2.0,
+        dt=dt,
+        neighbor_distance=15.0,
+        max_neighbors=10,
+        goal_radius=1.5,
+        max_steps=int(math.ceil(4 * straight_steps)),
+        name="circle",
+    )
+
+
+PRESETS: dict[str, Callable[..., NavigationSpec]] = {"circle": circle_spec}
+
+_TOML_KEYS = {
+    "robots": {"starts", "goals", "radius", "clearance", "v_pref", "v_max"},
+    "navigation": {
+        "dt",
+        "neighbor_distance",
+        "max_neighbors",
+        "goal_radius",
+        "max_steps",
+        "preferred",
+        "k_prop",
+        "w",
+    },
+    "world": {"domain", "obstacles"},
+}
+
+
+def _spec_from_toml(path: Path) -> NavigationSpec:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML ({exc})") from None
+    kwargs: dict[str, Any] = {}
+    for section, value in data.items():
+        if section not in _TOML_KEYS:
+            raise ConfigError(
+                f"{section}: unknown section; allowed: {', '.join(sorted(_TOML_KEYS))}"
+            )
+        if not isinstance(value, dict):
+            raise ConfigError(f"{section}: must be a table")
+        for key, item in value.items():
+            if key not in _TOML_KEYS[section]:
+                allowed = ", ".join(sorted(_TOML_KEYS[section]))
+                raise ConfigError(f"{section}.{key}: unknown key; allowed: {allowed}")
+            kwargs[key] = tuple(item) if key == "domain" else item
+    for key in ("starts", "goals"):
+        if key not in kwargs:
+            raise ConfigError(f"robots.{key}: required")
+    robots = len(kwargs["starts"])
+    if "max_steps" not in kwargs:
+        kwargs["max_steps"] = 1000 if robots else 1
+    for key in ("neighbor_distance", "max_neighbors"):
+        kwargs.setdefault(key, None)
+    return NavigationSpec(**kwargs, name=path.stem)
+
+
+def load_navigation(name_or_path: str | Path, robots: int | None = None) -> NavigationSpec:
+    """A preset by name (``robots`` overrides its robot count) or a TOML file by path."""
+    key = str(name_or_path)
+    if key in PRESETS:
+        return PRESETS[key]() if robots is None else PRESETS[key](robots=robots)
+    path = Path(key)
+    if not path.is_file():
+        raise ConfigError(
+            f"navigation: {key!r} is neither a preset ({', '.join(PRESETS)}) nor a file"
+        )
+    spec = _spec_from_toml(path)
+    if robots is not None and robots != spec.robots:
+        raise ConfigError(
+            f"robots: the file {path} defines {spec.robots} robots; --robots only resizes presets"
+        )
+    return spec
+
+
+@dataclass(frozen=True, eq=False)
+class NavigationResult:
+    """Outcome of :func:`simulate`. ``positions`` ``(steps + 1, n, 2)``, ``time`` ``(steps + 1,)``.
+
+    Clearances are minima over all recorded states: ``min_robot_clearance`` of
+    ``|p_i - p_j| - 2 r`` (``None`` for one robot), ``min_obstacle_clearance`` of the distance
+    to obstacle surfaces and domain walls minus ``r`` (``None`` when there are neither).
+    """
+
+    spec: NavigationSpec
+    positions: np.ndarray
+    time: np.ndarray
+    all_arrived: bool
+    min_robot_clearance: float | None
+    min_obstacle_clearance: float | None
+    path_ratio: float | None
+    wall_time_s: float
+    median_step_ms: float | None
+    fallback_steps: int
+
+    @property
+    def steps(self) -> int:
+        return len(self.time) - 1
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "robots": self.spec.robots,
+            "steps": self.steps,
+            "all_arrived": self.all_arrived,
+            "min_robot_clearance": self.min_robot_clearance,
+            "min_obstacle_clearance": self.min_obstacle_clearance,
+            "path_ratio": self.path_ratio,
+            "wall_time_s": self.wall_time_s,
+            "median_step_ms": self.median_step_ms,
+            "simulated_time_s": float(self.time[-1]),
+            "fallback_robot_steps": self.fallback_steps,
+            "swarmcov_version": __version__,
+            "parameters": self.spec.parameters(),
+        }
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``summary.json`` and ``trajectory.npz`` (positions, time) into a new directory,
+        atomically. Returns the directory."""
+        with atomic_output_dir(out_dir) as tmp:
+            write_json(tmp / "summary.json", self.summary())
+            np.savez_compressed(tmp / "trajectory.npz", positions=self.positions, time=self.time)
+        return Path(out_dir)
+
+
+def _static_clearance(spec: NavigationSpec, p: np.ndarray) -> float:
+    best = math.inf
+    if len(spec.obstacles):
+        d = np.linalg.norm(p[:, None, :] - spec.obstacles[None, :, :2], axis=2)
+        best = float(np.min(d - spec.obstacles[None, :, 2])) - spec.radius
+    if spec.domain is not None:
+        xmin, xmax, ymin, ymax = spec.domain
+        wall = np.min(
+            np.column_stack([p[:, 0] - xmin, xmax - p[:, 0], p[:, 1] - ymin, ymax - p[:, 1]])
+        )
+        best = min(best, float(wall) - spec.radius)
+    return best
+
+
+def simulate(
+    spec: NavigationSpec, progress: Callable[[int, int], None] | None = None
+) -> NavigationResult:
+    """Run ``spec`` until every robot is within ``goal_radius`` of its goal or ``max_steps``.
+
+    ``progress(step, max_steps)`` is called after every step when given.
+    """
+    nav = spec.navigator()
+    n = spec.robots
+    pos = np.array(spec.starts, dtype=float)
+    vel = np.zeros_like(pos)
+    frames = [pos.copy()]
+    step_s: list[float] = []
+    min_rr = math.inf
+    min_ob = math.inf
+    fallbacks = 0
+    goal_r2 = spec.goal_radius**2
+
+    def record(p: np.ndarray) -> None:
+        nonlocal min_rr, min_ob
+        if n > 1:
+            d, _ = cKDTree(p).query(p, k=2)
+            min_rr = min(min_rr, float(np.min(d[:, 1])) - 2 * spec.radius)
+        min_ob = min(min_ob, _static_clearance(spec, p))
+
+    def arrived(p: np.ndarray) -> bool:
+        diff = p - spec.goals
+        return bool(np.all(np.einsum("ij,ij->i", diff, diff) <= goal_r2))
+
+    record(pos)
+    t_start = time.perf_counter()
+    done = arrived(pos)
+    while not done and len(frames) <= spec.max_steps:
+        pref = preferred_velocities(spec, pos)
+        t0 = time.perf_counter()
+        vel = nav.step(pos, vel, pref)
+        step_s.append(time.perf_counter() - t0)
+        fallbacks += nav.fallback_count_
+        pos = pos + spec.dt * vel
+        frames.append(pos)
+        record(pos)
+        done = arrived(pos)
+        if progress is not None:
+            progress(len(frames) - 1, spec.max_steps)
+    wall = time.perf_counter() - t_start
+    positions = np.stack(frames)
+    steps = len(frames) - 1
+    seg = np.linalg.norm(np.diff(positions, axis=0), axis=2).sum()
+    straight = float(np.linalg.norm(spec.goals - spec.starts, axis=1).sum())
+    return NavigationResult(
+        spec=spec,
+        positions=positions,
+        time=spec.dt * np.arange(steps + 1),
+        all_arrived=done,
+        min_robot_clearance=min_rr if math.isfinite(min_rr) else None,
+        min_obstacle_clearance=min_ob if math.isfinite(min_ob) else None,
+        path_ratio=float(seg / straight) if straight > 0 else None,
+        wall_time_s=wall,
+        median_step_ms=float(np.median(step_s[1:]) * 1e3) if len(step_s) > 1 else None,
+        fallback_steps=fallbacks,
+    )

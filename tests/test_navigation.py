@@ -1,0 +1,330 @@
+"""Navigation: HRVO geometry, the safety invariant, liveness on standard scenarios."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.spatial.distance import pdist
+
+from swarmcov.errors import ConfigError
+from swarmcov.navigation import (
+    NAVIGATORS,
+    HRVONavigator,
+    NavigationSpec,
+    Navigator,
+    circle_spec,
+    hrvo_cone,
+    load_navigation,
+    make_navigator,
+    preferred_velocities,
+    simulate,
+)
+
+# Allowed rounding below a hard constraint (positions are O(1)-O(100)).
+TOL = 1e-12
+
+
+def clearances(p, radius, obstacles, domain):
+    """(min robot-robot clearance, min obstacle/wall clearance), brute force."""
+    rr = pdist(p).min() - 2 * radius if len(p) > 1 else math.inf
+    ob = math.inf
+    if len(obstacles):
+        d = np.linalg.norm(p[:, None, :] - obstacles[None, :, :2], axis=2)
+        ob = float(np.min(d - obstacles[None, :, 2] - radius))
+    if domain is not None:
+        xmin, xmax, ymin, ymax = domain
+        ob = min(
+            ob,
+            float(np.min([p[:, 0] - xmin, xmax - p[:, 0], p[:, 1] - ymin, ymax - p[:, 1]]))
+            - radius,
+        )
+    return rr, ob
+
+
+# --------------------------------------------------------------------------- registry
+def test_registry_builds_conforming_navigators():
+    for name in NAVIGATORS:
+        nav = make_navigator(name, radius=0.1, v_max=1.0, dt=0.1)
+        assert isinstance(nav, Navigator)
+        out = nav.step(np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2)), np.zeros((2, 2)))
+        assert out.shape == (2, 2)
+
+
+def test_unknown_navigator_lists_allowed_names():
+    with pytest.raises(ConfigError, match="hrvo"):
+        make_navigator("nope", radius=1.0, v_max=1.0, dt=0.1)
+
+
+# --------------------------------------------------------------------------- geometry
+def test_hrvo_cone_matches_direct_construction():
+    p_a, p_b = np.array([0.0, 0.0]), np.array([4.0, 1.0])
+    v_a, v_b = np.array([0.2, 1.0]), np.array([-0.5, 0.2])
+    big_r = 1.2
+    apex, right, left = hrvo_cone(p_a, v_a, p_b, v_b, big_r)
+    u = p_b - p_a
+    half = math.asin(big_r / np.linalg.norm(u))
+    base = math.atan2(u[1], u[0])
+    want_right = np.array([math.cos(base - half), math.sin(base - half)])
+    want_left = np.array([math.cos(base + half), math.sin(base + half)])
+    np.testing.assert_allclose(right, want_right, atol=1e-14)
+    np.testing.assert_allclose(left, want_left, atol=1e-14)
+    # v_a - v_b is left of u here: RVO left side (through (v_a+v_b)/2) meets the VO right side
+    # (through v_b); solve the two lines directly.
+    assert u[0] * (v_a - v_b)[1] - u[1] * (v_a - v_b)[0] > 0
+    rvo_apex = 0.5 * (v_a + v_b)
+    st_ = np.linalg.solve(np.column_stack([want_right, -want_left]), rvo_apex - v_b)
+    np.testing.assert_allclose(apex, v_b + st_[0] * want_right, atol=1e-12)
+    # mirror case: swap the velocities' relative side
+    apex2, _, _ = hrvo_cone(p_a, v_b, p_b, v_a, big_r)
+    rvo_apex2 = 0.5 * (v_a + v_b)
+    st2 = np.linalg.solve(np.column_stack([want_left, -want_right]), rvo_apex2 - v_a)
+    np.testing.assert_allclose(apex2, v_a + st2[0] * want_left, atol=1e-12)
+
+
+def test_equal_velocities_give_the_vo():
+    v = np.array([0.3, -0.2])
+    apex, _, _ = hrvo_cone(np.zeros(2), v, np.array([3.0, 0.0]), v, 1.0)
+    np.testing.assert_allclose(apex, v, atol=1e-15)
+
+
+# --------------------------------------------------------------------------- basic motion
+def test_single_robot_moves_exactly_at_preferred_velocity():
+    nav = HRVONavigator(
+        radius=0.1, v_max=1.0, dt=0.1, domain=(0, 10, 0, 10), obstacles=[[8.0, 8.0, 0.5]]
+    )
+    pref = np.array([[0.6, -0.3]])
+    out = nav.step(np.array([[3.0, 5.0]]), np.zeros((1, 2)), pref)
+    np.testing.assert_array_equal(out, pref)
+
+
+def test_speed_never_exceeds_v_max():
+    rng = np.random.default_rng(1)
+    nav = HRVONavigator(radius=0.5, v_max=1.0, dt=0.2)
+    p = np.column_stack([np.arange(10) * 1.5, np.zeros(10)])
+    out = nav.step(p, rng.normal(size=(10, 2)) * 5, rng.normal(size=(10, 2)) * 50)
+    assert np.all(np.linalg.norm(out, axis=1) <= 1.0 * (1 + 1e-12))
+
+
+def test_head_on_swap():
+    spec = NavigationSpec(
+        starts=[[-10.0, 0.0], [10.0, 0.0]],
+        goals=[[10.0, 0.0], [-10.0, 0.0]],
+        radius=1.0,
+        v_pref=1.0,
+        v_max=1.5,
+        dt=0.1,
+        goal_radius=0.1,
+        max_steps=1000,
+    )
+    res = simulate(spec)
+    assert res.all_arrived
+    assert res.min_robot_clearance >= -TOL
+    # they swerve: the straight line would need them to pass through each other
+    assert np.max(np.abs(res.positions[:, :, 1])) > 0.5
+
+
+def test_goes_around_obstacle():
+    spec = NavigationSpec(
+        starts=[[0.0, 0.0]],
+        goals=[[10.0, 0.3]],
+        radius=0.5,
+        v_pref=1.0,
+        v_max=1.0,
+        dt=0.1,
+        goal_radius=0.05,
+        max_steps=2000,
+        obstacles=[[5.0, 0.0, 2.0]],
+        domain=(-3, 13, -6, 6),
+    )
+    res = simulate(spec)
+    assert res.all_arrived
+    assert res.min_obstacle_clearance >= -TOL
+    d = np.linalg.norm(res.positions[:, 0] - [5.0, 0.0], axis=1)
+    assert d.min() >= 2.5 - TOL
+
+
+@pytest.mark.parametrize("robots", [8, 16, 32])
+def test_circle_small_all_arrive_without_overlap(robots):
+    res = simulate(circle_spec(robots=robots, circle_radius=30.0))
+    assert res.all_arrived
+    assert res.min_robot_clearance >= -TOL
+    p = res.positions
+    for k in range(0, len(p), 25):
+        assert pdist(p[k]).min() >= 2 * 1.5 - TOL
+
+
+# --------------------------------------------------------------------------- safety
+@st.composite
+def worlds(draw):
+    """A bounded world with obstacles and a dense valid crowd."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    radius = draw(st.floats(0.02, 0.2))
+    clearance = draw(st.sampled_from([0.0, 0.5 * radius]))
+    side = draw(st.floats(1.0, 3.0))
+    domain = (0.0, side, 0.0, side)
+    m = draw(st.integers(0, 4))
+    obstacles = np.column_stack([rng.uniform(0, side, (m, 2)), rng.uniform(0.05, 0.3, m)])
+    # rejection-sample a dense crowd: touching is allowed (exactly 2r apart is valid)
+    want = draw(st.integers(2, 40))
+    pts: list[np.ndarray] = []
+    for cand in rng.uniform(radius, side - radius, (40 * want, 2)):
+        if len(obstacles) and np.any(
+            np.linalg.norm(obstacles[:, :2] - cand, axis=1) < obstacles[:, 2] + radius
+        ):
+            continue
+        if pts and np.min(np.linalg.norm(np.array(pts) - cand, axis=1)) < 2 * radius:
+            continue
+        pts.append(cand)
+        if len(pts) == want:
+            break
+    p = np.array(pts)
+    v_max = draw(st.floats(0.05, 2.0))
+    dt = draw(st.floats(0.01, 0.5))
+    return seed, radius, clearance, domain, obstacles, p, v_max, dt
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(worlds(), st.sampled_from(["goals", "random", "adversarial"]), st.integers(5, 40))
+def test_safety_invariant_random_worlds(world, mode, steps):
+    seed, radius, clearance, domain, obstacles, p, v_max, dt = world
+    rng = np.random.default_rng(seed + 1)
+    nav = HRVONavigator(
+        radius=radius,
+        clearance=clearance,
+        v_max=v_max,
+        dt=dt,
+        obstacles=obstacles,
+        domain=domain,
+        neighbor_distance=rng.choice([None, 10 * radius]),
+        max_neighbors=rng.choice([None, 3]),
+    )
+    goals = rng.uniform(0, domain[1], p.shape)
+    v = np.zeros_like(p)
+    rr0, ob0 = clearances(p, radius, obstacles, domain)
+    assert rr0 >= 0 and ob0 >= 0
+    for _ in range(steps):
+        if mode == "goals":
+            pref = 3.0 * (goals - p)
+        elif mode == "random":
+            pref = rng.normal(scale=2 * v_max, size=p.shape)
+        else:  # everyone drives at its nearest neighbour / at the nearest obstacle, faster
+            d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p)) * 1e9
+            pref = 10 * v_max * (p[np.argmin(d, axis=1)] - p)
+        v = nav.step(p, v, pref)
+        assert np.all(np.linalg.norm(v, axis=1) <= v_max * (1 + 1e-12))
+        p = p + dt * v
+        rr, ob = clearances(p, radius, obstacles, domain)
+        assert rr >= -TOL
+        assert ob >= -TOL
+
+
+def test_safety_touching_ring_pushed_inward():
+    """A ring of touching robots all driving to the centre: no one may overlap."""
+    n, radius = 24, 0.5
+    ring = 1.0 / math.sin(math.pi / n) * radius  # chord exactly 2r
+    ang = 2 * math.pi * np.arange(n) / n
+    p = ring * np.column_stack([np.cos(ang), np.sin(ang)])
+    p *= 1 + 1e-15
+    nav = HRVONavigator(radius=radius, v_max=1.0, dt=0.5)
+    v = np.zeros_like(p)
+    for _ in range(30):
+        v = nav.step(p, v, -p)
+        p = p + 0.5 * v
+        assert pdist(p).min() - 2 * radius >= -TOL
+
+
+# --------------------------------------------------------------------------- specs and IO
+def test_circle_preset_matches_literature():
+    spec = load_navigation("circle")
+    assert spec.robots == 250
+    np.testing.assert_allclose(np.linalg.norm(spec.starts, axis=1), 200.0)
+    np.testing.assert_allclose(spec.goals, -spec.starts)
+    assert (spec.radius, spec.v_pref, spec.v_max, spec.dt) == (1.5, 1.0, 2.0, 0.25)
+    assert (spec.neighbor_distance, spec.max_neighbors, spec.goal_radius) == (15.0, 10, 1.5)
+    assert spec.max_steps >= 4 * 400 / 0.25
+
+
+def test_preferred_velocity_slows_in_last_step():
+    spec = circle_spec(robots=2)
+    p = spec.goals + np.array([[0.1, 0.0], [0.0, -3.0]])
+    pref = preferred_velocities(spec, p)
+    np.testing.assert_allclose(pref[0], [-0.1 / spec.dt, 0.0])
+    np.testing.assert_allclose(pref[1], [0.0, 1.0])
+
+
+def test_result_save(tmp_path):
+    res = simulate(circle_spec(robots=4, circle_radius=10.0))
+    out = res.save(tmp_path / "run")
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "robots",
+        "steps",
+        "all_arrived",
+        "min_robot_clearance",
+        "min_obstacle_clearance",
+        "path_ratio",
+        "wall_time_s",
+        "median_step_ms",
+    ):
+        assert key in summary
+    assert summary["min_obstacle_clearance"] is None
+    data = np.load(out / "trajectory.npz")
+    assert data["positions"].shape == (summary["steps"] + 1, 4, 2)
+    assert data["time"].shape == (summary["steps"] + 1,)
+
+
+def test_toml_spec(tmp_path):
+    path = tmp_path / "two.toml"
+    path.write_text(
+        "[robots]\nstarts = [[0.2, 0.5], [0.8, 0.5]]\ngoals = [[0.8, 0.5], [0.2, 0.5]]\n"
+        "radius = 0.02\nclearance = 0.01\nv_pref = 0.2\nv_max = 0.2\n"
+        "[navigation]\ndt = 0.05\ngoal_radius = 0.01\nmax_steps = 400\n"
+        "preferred = 'proportional'\nk_prop = 3.0\n"
+        "[world]\ndomain = [0.0, 1.0, 0.0, 1.0]\n"
+    )
+    res = simulate(load_navigation(path))
+    assert res.all_arrived
+    assert res.min_robot_clearance >= -TOL and res.min_obstacle_clearance >= -TOL
+
+
+def test_toml_unknown_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[robots]\nstarts = [[0, 0]]\ngoals = [[1, 1]]\nspeed = 3\n")
+    with pytest.raises(ConfigError, match="robots.speed"):
+        load_navigation(path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [
+        ({"radius": -1.0}, "radius"),
+        ({"v_max": 0.0}, "v_max"),
+        ({"dt": 0.0}, "dt"),
+        ({"starts": [[0.0, 0.0], [1.0, 0.0]]}, "robots.starts"),
+        ({"obstacles": [[5.0, 0.0, 1.0]]}, "robots.starts"),
+        ({"preferred": "fast"}, "preferred"),
+    ],
+)
+def test_bad_spec_raises(kwargs, key):
+    base = {"starts": [[0.0, 5.0], [5.0, 0.0]], "goals": [[10.0, 5.0], [5.0, 10.0]]}
+    base.update(kwargs)
+    with pytest.raises(ConfigError, match=key):
+        NavigationSpec(**base)
+
+
+def test_bad_navigator_inputs_raise():
+    with pytest.raises(ConfigError, match="radius"):
+        HRVONavigator(radius=0.0, v_max=1.0, dt=0.1)
+    nav = HRVONavigator(radius=0.1, v_max=1.0, dt=0.1)
+    with pytest.raises(ConfigError, match="preferred"):
+        nav.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((2, 2)))
+    with pytest.raises(ConfigError, match="positions"):
+        nav.step(np.array([[np.nan, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)))
+    with pytest.raises(ConfigError, match="robots"):
+        load_navigation("circle", robots=0)
