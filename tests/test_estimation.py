@@ -262,7 +262,7 @@ def test_bad_data_raises_and_keeps_state(points, values, needle):
 
 
 def test_unknown_estimator_lists_allowed_names():
-    with pytest.raises(ConfigError, match="estimation.estimator") as err:
+    with pytest.raises(ConfigError, match="estimation.method") as err:
         make_estimator("sparse")
     for name in ESTIMATORS:
         assert repr(name) in str(err.value)
@@ -339,3 +339,37 @@ def test_cells_needs_grid_first_and_keeps_it():
     cells.add(np.array([[0.5, 0.5]]), np.array([1.0]))
     with pytest.raises(RuntimeError, match="cannot change"):
         cells.attach_grid(UNIT_GRID)
+
+
+def test_predict_in_chunks_equals_one_solve(monkeypatch):
+    gp = grown("gaussian", seed=23, count=5)
+    whole = gp.predict(QUERY)
+    monkeypatch.setattr("swarmcov.estimation._CHUNK_ELEMENTS", 7 * gp.n_points)
+    chunked = gp.predict(QUERY)
+    np.testing.assert_allclose(chunked[0], whole[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(chunked[1], whole[1], rtol=0, atol=1e-12)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    seed=points_st,
+    kind=st.sampled_from(KERNELS),
+    spacing=st.sampled_from([0.1, 0.125, 0.25]),
+    sizes=st.lists(st.integers(1, 30), min_size=1, max_size=12),
+)
+def test_cells_equals_exact_on_snapped_points_any_batches(seed, kind, spacing, sizes):
+    world = World(spacing=spacing)
+    rng = np.random.default_rng(seed)
+    cells = CellGaussianProcess(kind, SCALE, NOISE)
+    cells.attach_grid(world.centres)
+    exact = GaussianProcess(kind, SCALE, NOISE)
+    for n in sizes:
+        x = rng.random((n, 2))
+        y = rng.normal(0.0, 5.0, n)
+        cells.add(x, y)
+        exact.add(world.centres[world.flat_index(x)], y)
+    assert cells.n_rows <= 2 * cells.n_cells
+    gm, gv = cells.grid_mean_variance()
+    em, ev = exact.predict(world.centres)
+    np.testing.assert_allclose(gm, em, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(gv, ev, rtol=0, atol=1e-8)

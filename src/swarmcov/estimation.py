@@ -57,6 +57,9 @@ PRIOR_VARIANCE = 1.0
 # forward substitution loops over O(m / _MERGE_ROWS + log m) blocks however small the batches.
 _MERGE_ROWS = 1024
 
+# predict() solves for at most this many entries of L^{-1} K(X, points) at a time (128 MiB).
+_CHUNK_ELEMENTS = 1 << 24
+
 
 # --------------------------------------------------------------------------- validation
 def _check_kernel(kind: object, scale: object) -> tuple[str, float]:
@@ -262,11 +265,16 @@ class _Factor:
 
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = points.shape[0]
+        mean = np.zeros(q)
+        var = np.full(q, PRIOR_VARIANCE)
         if self.m == 0:
-            return np.zeros(q), np.full(q, PRIOR_VARIANCE)
-        v = self.forward_solve(self.k(self.x, points))
-        mean = v.T @ self.w
-        var = PRIOR_VARIANCE - np.einsum("ij,ij->j", v, v)
+            return mean, var
+        # query points in chunks, so that the (m, chunk) solve stays within _CHUNK_ELEMENTS
+        chunk = max(1, _CHUNK_ELEMENTS // self.m)
+        for lo in range(0, q, chunk):
+            v = self.forward_solve(self.k(self.x, points[lo : lo + chunk]))
+            mean[lo : lo + chunk] = v.T @ self.w
+            var[lo : lo + chunk] -= np.einsum("ij,ij->j", v, v)
         return mean, np.maximum(var, 0.0, out=var)
 
     def attach_grid(self, grid: np.ndarray) -> None:
@@ -545,5 +553,5 @@ def make_estimator(name: str, **kwargs: Any) -> Estimator:
         factory = ESTIMATORS[name]
     except (KeyError, TypeError):
         allowed = ", ".join(repr(k) for k in ESTIMATORS)
-        raise ConfigError(f"estimation.estimator: must be one of {allowed}, got {name!r}") from None
+        raise ConfigError(f"estimation.method: must be one of {allowed}, got {name!r}") from None
     return factory(**kwargs)
