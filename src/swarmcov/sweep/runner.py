@@ -49,6 +49,7 @@ __all__ = [
 RESULT_COLUMNS = ("run_id", "status", "error")
 _TABLE_INTERVAL_S = 0.5  # rewrite the results table at most this often while runs finish
 _LOCK_NAME = ".sweep.lock"
+CONNECT_TIMEOUT = "15s"  # how long to try reaching a --scheduler before giving up
 
 
 @dataclass
@@ -208,7 +209,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
     # a local and a remote cluster, so the local scheduler gives up on a task at the first loss.
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
         try:
@@ -270,7 +271,26 @@ def run_sweep(
         raise ConfigError(f"--retries: must be >= 0, got {retries}")
     directory = Path(out)
     runs = sweep.runs()
+    created = not directory.exists()
     _prepare_directory(directory)
+    try:
+        return _run_in(directory, sweep, runs, workers, scheduler, retries, snapshot, progress)
+    except ConfigError:
+        if created:  # e.g. an unreachable scheduler: leave nothing behind
+            shutil.rmtree(directory, ignore_errors=True)
+        raise
+
+
+def _run_in(
+    directory: Path,
+    sweep: Sweep,
+    runs: list[RunSpec],
+    workers: int | None,
+    scheduler: str | None,
+    retries: int,
+    snapshot: bool,
+    progress: Callable[[int, int, int], None] | None,
+) -> SweepOutcome:
     with _locked(directory):
         runs_dir = directory / "runs"
         _remove_partial(runs_dir)
