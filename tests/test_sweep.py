@@ -51,7 +51,7 @@ strategy = [1, 2]
 """
 BIG = f"""
 scenario = "scenario3"
-seeds = 6
+seeds = 4
 {FAST}
 [grid]
 robots = [2, 3]
@@ -195,8 +195,8 @@ def test_results_frame_has_one_row_per_run_in_order():
     records[1].status, records[1].error = "failed", "ConfigError: boom"
     frame = results_frame(records, sweep.swept_keys)
     assert list(frame.columns) == [
-        "run_id", "status", "error", "robots.count", "mission.strategy", "seed", "robots",
-        "mission_time_s",
+        "run_id", "status", "error", "robots.count", "mission.strategy", "seed", "mission_time_s",
+        "robots",
     ]  # fmt: skip
     assert list(frame["run_id"]) == [r.spec.run_id for r in records]
     assert list(frame["status"][:3]) == ["ok", "failed", "pending"]

@@ -157,13 +157,12 @@ def _cell(value: Any) -> Any:
 
 
 def results_frame(records: list[RunRecord], swept_keys: tuple[str, ...]):  # -> pd.DataFrame
-    """One row per run: run_id, status, error, the swept keys, seed, every summary field."""
+    """One row per run: run_id, status, error, the swept keys, seed, then every summary field
+    (sorted by name, as in ``summary.json``)."""
     import pandas as pd
 
-    summary_fields: dict[str, None] = {}
-    for r in records:
-        if r.summary:
-            summary_fields.update(dict.fromkeys(k for k in r.summary if k != "seed"))
+    # summary fields in the key order of summary.json, whether read back or just computed
+    summary_fields = sorted({k for r in records if r.summary for k in r.summary} - {"seed"})
     rows = []
     for r in records:
         row: dict[str, Any] = {"run_id": r.spec.run_id, "status": r.status, "error": r.error}
