@@ -7,7 +7,8 @@ the 2500 cell centres of the unit-square grid (spacing 0.02):
 - scikit-learn: ``GaussianProcessRegressor`` refitted on all data, ``predict(return_std=True)``.
 
 Run ``python bench/bench_gp.py`` (``--sizes 400 1600`` to choose M, ``--repeats`` for the number
-of timed repeats; the median is reported). Prints a table to stdout. Both sides use the same
+of timed repeats; the median is reported; ``--cells N`` also streams N measurements through
+the cells estimator). Prints a table to stdout. Both sides use the same
 BLAS; set ``OPENBLAS_NUM_THREADS`` to compare thread counts.
 """
 
@@ -22,7 +23,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF
 from threadpoolctl import threadpool_info
 
-from swarmcov.estimation import GaussianProcess
+from swarmcov.estimation import CellGaussianProcess, GaussianProcess
 from swarmcov.world import World
 
 SCALE = 0.04
@@ -84,11 +85,51 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
     }
 
 
+def stream_cells(total: int, seed: int) -> None:
+    """Print per-iteration cost of the cells estimator over a stream of ``total`` measurements.
+
+    Measurements arrive 16 at a time, uniformly over the unit square (every cell is soon
+    visited, the worst case for its system size); each add is followed by the grid posterior.
+    """
+    rng = np.random.default_rng(seed)
+    grid = World().centres
+    est = CellGaussianProcess("gaussian", SCALE, NOISE)
+    est.attach_grid(grid)
+    report = max(NEW, total // 5 // NEW * NEW)
+    print(f"# cells estimator, {NEW} measurements per add, grid posterior after each add")
+    cols = ["measurements", "cells", "rows", "median_ms", "max_ms", "total_s"]
+    print(" ".join(f"{c:>13}" for c in cols))
+    times: list[float] = []
+    start = time.perf_counter()
+    while est.n_points < total:
+        x = rng.random((NEW, 2))
+        y = field(x) + rng.normal(0.0, np.sqrt(NOISE), NEW)
+        t0 = time.perf_counter()
+        est.add(x, y)
+        est.grid_mean_variance()
+        times.append(time.perf_counter() - t0)
+        if est.n_points % report == 0 or est.n_points >= total:
+            ms = 1e3 * np.asarray(times)
+            print(
+                f"{est.n_points:>13d} {est.n_cells:>13d} {est.n_rows:>13d} "
+                f"{np.median(ms):>13.1f} {ms.max():>13.1f} {time.perf_counter() - start:>13.1f}",
+                flush=True,
+            )
+            times = []
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[400, 1600, 6400])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--cells",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also stream N measurements through the cells estimator",
+    )
     args = parser.parse_args(argv)
     threads = ", ".join(f"{i['internal_api']}={i['num_threads']}" for i in threadpool_info())
     print(f"# add {NEW} to M, mean+variance on {len(World().centres)} cells; threads {threads}")
@@ -103,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{row['max_abs_diff_var']:>17.2e}",
             flush=True,
         )
+    if args.cells:
+        stream_cells(args.cells, args.seed)
     return 0
 
 
