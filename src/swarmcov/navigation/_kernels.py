@@ -35,14 +35,17 @@ _STEP_TOL = 1e-12
 # with rounding noise in the normal component is not mistaken for approach (the distance may
 # dip by at most _CONTACT_SLACK / 2 relative).
 _CONTACT_SLACK = 1e-20
+# Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
+# no "nnan"/"ninf": infinities mark "no collision" and "nothing found yet".
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
 def _det(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
 def cone_sides(ux: float, uy: float, radius: float):
     """Right and left unit sides of the cone from the origin tangent to the disc ``D(u, R)``."""
     dist = math.sqrt(ux * ux + uy * uy)
@@ -57,7 +60,7 @@ def cone_sides(ux: float, uy: float, radius: float):
     )
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
 def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, half):
     """Apex of HRVO_{A|B} (Snape et al. 2011).
 
@@ -75,7 +78,7 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, half):
     return vbx + s * s2x, vby + s * s2y
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
 def _valid(cx, cy, e1, e2, k, apex, s1, s2):
     for j in range(k):
         if j == e1 or j == e2:
@@ -87,39 +90,39 @@ def _valid(cx, cy, e1, e2, k, apex, s1, s2):
     return True
 
 
-@njit(cache=False)
-def _time_to_collision(vx, vy, k, apex, cen, rad, kind):
-    tmin = np.inf
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
+def _collision_times(vel, k, apex, cen, rad, kind, out):
+    """Earliest collision time ``out[q]`` of each velocity ``vel[q]`` over the ``k`` regions
+    (``inf``: never; 0: already in contact and approaching)."""
+    nq = vel.shape[0]
+    out[:] = np.inf
     for j in range(k):
-        if kind[j] == WALL:
-            vn = vx * cen[j, 0] + vy * cen[j, 1]
-            if vn > 0.0:
-                t = max(rad[j], 0.0) / vn
-                if t < tmin:
-                    tmin = t
-            continue
-        wx = vx - apex[j, 0]
-        wy = vy - apex[j, 1]
         ux = cen[j, 0]
         uy = cen[j, 1]
-        wu = wx * ux + wy * uy
-        if wu <= 0.0:
+        if kind[j] == WALL:
+            gap = max(rad[j], 0.0)
+            for q in range(nq):
+                vn = vel[q, 0] * ux + vel[q, 1] * uy
+                if vn > 0.0:
+                    t = gap / vn
+                    if t < out[q]:
+                        out[q] = t
             continue
-        cc = ux * ux + uy * uy - rad[j] * rad[j]
-        if cc <= 0.0:
-            tmin = 0.0
-            continue
-        a = wx * wx + wy * wy
-        disc = wu * wu - a * cc
-        if disc <= 0.0:
-            continue
-        t = cc / (wu + math.sqrt(disc))
-        if t < tmin:
-            tmin = t
-    return tmin
+        ax = apex[j, 0]
+        ay = apex[j, 1]
+        cc = max(ux * ux + uy * uy - rad[j] * rad[j], 0.0)
+        for q in range(nq):
+            wx = vel[q, 0] - ax
+            wy = vel[q, 1] - ay
+            wu = wx * ux + wy * uy
+            disc = wu * wu - (wx * wx + wy * wy) * cc
+            if wu > 0.0 and disc >= 0.0:
+                t = cc / (wu + math.sqrt(disc))
+                if t < out[q]:
+                    out[q] = t
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy", fastmath=_FAST)
 def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples):
     """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21).
 
@@ -145,6 +148,10 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     out = np.empty((n, 2))
     fell_back = np.zeros(n, np.bool_)
     r_rr = 2.0 * r + 2.0 * c + pad
+    ns = samples.shape[0]
+    cand = np.empty((ns + 1, 2))
+    cand[1:] = vmax * samples
+    tcs = np.empty(ns + 1)
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
     for i in range(n):
         k = 0
@@ -345,35 +352,30 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                                 bx = cx
                                 by = cy
         if best == np.inf:
-            # ---- fallback (eq. 20-21): least penalty over sampled admissible velocities
+            # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
+            # velocities; standstill (bx, by = 0) if every one collides at once
             fell_back[i] = True
+            cand[0, 0] = vdx
+            cand[0, 1] = vdy
+            _collision_times(cand, k, apex, cen, rad, kind, tcs)
             bestp = np.inf
-            ns = samples.shape[0]
             for q in range(ns + 1):
-                if q < ns:
-                    cx = vmax * samples[q, 0]
-                    cy = vmax * samples[q, 1]
-                else:
-                    cx = vdx
-                    cy = vdy
-                tc = _time_to_collision(cx, cy, k, apex, cen, rad, kind)
-                dev = math.sqrt((cx - vdx) ** 2 + (cy - vdy) ** 2)
-                if tc == np.inf:
-                    pen = dev
-                elif tc <= 0.0:
-                    pen = np.inf
-                else:
-                    pen = w / tc + dev
-                if pen < bestp or (q == 0 and pen == np.inf):
+                tc = tcs[q]
+                if tc <= 0.0:
+                    continue
+                pen = math.sqrt((cand[q, 0] - vdx) ** 2 + (cand[q, 1] - vdy) ** 2)
+                if tc < np.inf:
+                    pen += w / tc
+                if pen < bestp:
                     bestp = pen
-                    bx = cx
-                    by = cy
+                    bx = cand[q, 0]
+                    by = cand[q, 1]
         out[i, 0] = bx
         out[i, 1] = by
     return out, fell_back
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy")
 def _pair_contact(qx, qy, ex, ey, c0):
     """Largest ``s`` in [0, 1] with ``|q + s' e|^2 - thr^2 >= 0`` for all ``s' <= s``.
 
@@ -394,7 +396,7 @@ def _pair_contact(qx, qy, ex, ey, c0):
     return max(s, 0.0)
 
 
-@njit(cache=False)
+@njit(cache=False, error_model="numpy")
 def scale_pairs(p, d, alpha, pi, pj, thr, max_sweeps):
     """Shrink the step fractions ``alpha`` (in place) until no listed pair comes closer than
     ``thr`` (or its current distance, when that is smaller) along the straight step.
