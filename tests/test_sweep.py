@@ -285,6 +285,7 @@ def _sweep_dirs(directory: Path) -> list[str]:
     return sorted(p.name for p in (directory / "runs").iterdir())
 
 
+@pytest.mark.slow
 def test_local_sweep_writes_run_files_and_records_failures(tmp_path, capsys):
     """Without --scheduler: swarmcov's own LocalCluster; robots = 400 runs fail, others finish."""
     path = _write(tmp_path, MIXED)

@@ -47,7 +47,11 @@ def run_id(config: Config, seed: int) -> str:
     Equal configurations (however they were written) and seeds give equal ids, so a run done by
     any sweep is recognised by any other.
     """
-    text = f"{config.to_toml()}\n# seed\n{int(seed)}\n"
+    return _hash(config.to_toml(), seed)
+
+
+def _hash(config_toml: str, seed: int) -> str:
+    text = f"{config_toml}\n# seed\n{int(seed)}\n"
     return hashlib.sha256(text.encode()).hexdigest()[:RUN_ID_LENGTH]
 
 
@@ -101,8 +105,9 @@ class Sweep:
                 except ConfigError as exc:
                     raise ConfigError(f"{self.source}: grid {key} = {value!r}: {exc}") from None
             params = tuple(zip(keys, combo, strict=True))
+            toml = config.to_toml()
             for seed in self.seeds:
-                spec = RunSpec(run_id(config, seed), config, seed, params)
+                spec = RunSpec(_hash(toml, seed), config, seed, params)
                 if spec.run_id in seen:
                     other = dict(seen[spec.run_id].params)
                     raise ConfigError(
