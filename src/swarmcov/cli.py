@@ -142,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
     from .sweep import add_commands as add_sweep_commands
 
     add_sweep_commands(sub)
+    from .viz import add_commands as add_viz_commands
+
+    add_viz_commands(sub)
     return p
 
 

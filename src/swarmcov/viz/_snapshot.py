@@ -12,10 +12,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from . import partition  # noqa: E402
+from .. import partition  # noqa: E402
 
 if TYPE_CHECKING:
-    from .record import Result
+    from ..record import Result
 
 __all__ = ["snapshot"]
 

@@ -1,0 +1,104 @@
+"""Figures and animations drawn from a run's files (headless, Agg).
+
+- :func:`snapshot` — the ``snapshot.png`` of every run directory (from a ``Result``);
+- :func:`plot_run` — the paper's Figure 3 a-h from a run directory (``swarmcov plot``);
+- :func:`animate_run` — the mission over time as MP4 or GIF (``swarmcov animate``).
+
+See ``docs/figures.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ._snapshot import snapshot
+from .animation import AnimationInfo, animate_run
+from .figures import FIGURE3, FORMATS, plot_run
+from .rundata import RunData, load_run
+
+__all__ = [
+    "snapshot",
+    "plot_run",
+    "animate_run",
+    "AnimationInfo",
+    "load_run",
+    "RunData",
+    "FIGURE3",
+    "FORMATS",
+    "add_commands",
+]
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    paths = plot_run(args.run_dir, args.out, iteration=args.iteration, fmt=args.format)
+    if not args.quiet:
+        print(f"{len(paths)} figures -> {paths[0].parent}")
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    bar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        if bar is None:  # created once the input is checked and rendering starts
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, unit="frame", file=sys.stderr, dynamic_ncols=True, leave=False)
+        bar.update(done - bar.n)
+
+    try:
+        info = animate_run(
+            args.run_dir,
+            args.out,
+            fps=args.fps,
+            max_frames=args.max_frames,
+            field=args.field,
+            trail=args.trail,
+            progress=progress,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        print(f"{info.frames} frames at {info.fps:g} fps ({info.duration_s:.1f} s) -> {info.path}")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register the ``plot`` and ``animate`` subcommands."""
+    p = sub.add_parser("plot", help="draw Figure 3 a-h of a run directory")
+    p.add_argument("run_dir", help="run directory (swarmcov run --out)")
+    p.add_argument(
+        "--iteration", type=int, default=1, help="iteration of the partition figure (default 1)"
+    )
+    p.add_argument("--format", choices=FORMATS, default="png", help="file format (default png)")
+    p.add_argument("--out", help="output directory (default RUN_DIR/figures)")
+    p.add_argument("--quiet", action="store_true", help="no summary line")
+    p.set_defaults(func=_cmd_plot)
+
+    a = sub.add_parser("animate", help="make a video (MP4 or GIF) of a run directory")
+    a.add_argument("run_dir", help="run directory (swarmcov run --out)")
+    a.add_argument("--out", required=True, help="output file, .mp4 or .gif")
+    a.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    a.add_argument(
+        "--max-frames",
+        dest="max_frames",
+        type=int,
+        default=600,
+        help="subsample the simulation steps to at most this many frames (default 600)",
+    )
+    a.add_argument(
+        "--field",
+        choices=("mean", "variance"),
+        default="mean",
+        help="heat map: the estimate or its variance (default mean)",
+    )
+    a.add_argument(
+        "--trail", type=float, default=5.0, help="trail length in mission seconds (default 5)"
+    )
+    a.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    a.set_defaults(func=_cmd_animate)
