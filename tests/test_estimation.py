@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy.linalg import cho_factor, cho_solve
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, Matern
+from threadpoolctl import threadpool_limits
 
 from swarmcov.errors import ConfigError
 from swarmcov.estimation import (
@@ -56,6 +57,13 @@ def grown(kind: str, seed: int = 0, count: int = 40, grid: np.ndarray | None = N
     for x, y in batches(rng, count):
         gp.add(x, y)
     return gp
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_blas_thread():
+    """The solves here are small: threaded BLAS only adds contention on a shared machine."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 QUERY = np.random.default_rng(99).random((300, 2))
@@ -373,3 +381,29 @@ def test_cells_equals_exact_on_snapped_points_any_batches(seed, kind, spacing, s
     em, ev = exact.predict(world.centres)
     np.testing.assert_allclose(gm, em, rtol=0, atol=1e-8)
     np.testing.assert_allclose(gv, ev, rtol=0, atol=1e-8)
+
+
+def test_repeated_positions_are_fine_with_noise():
+    """Robots that stay put measure the same point again: the system stays positive definite."""
+    gp = GaussianProcess()
+    x = np.array([[0.4, 0.6], [0.7, 0.2]])
+    for _ in range(20):
+        gp.add(x, np.array([3.0, -1.0]))
+    mean, var = gp.predict(x)
+    # 20 observations of noise s^2 at one point act as one of noise s^2 / 20
+    ref = GaussianProcess(noise_variance=NOISE / 20)
+    ref.add(x, np.array([3.0, -1.0]))
+    np.testing.assert_allclose(mean, ref.predict(x)[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(var, ref.predict(x)[1], rtol=0, atol=1e-9)
+
+
+def test_singular_update_raises_and_keeps_state():
+    gp = GaussianProcess(noise_variance=1e-300)
+    gp.add(np.array([[0.5, 0.5]]), np.array([1.0]))
+    before = gp.predict(QUERY)
+    with pytest.raises(np.linalg.LinAlgError, match="increase noise_variance"):
+        gp.add(np.array([[0.5, 0.5]]), np.array([1.0]))
+    assert gp.n_points == 1
+    after = gp.predict(QUERY)
+    np.testing.assert_array_equal(after[0], before[0])
+    np.testing.assert_array_equal(after[1], before[1])
