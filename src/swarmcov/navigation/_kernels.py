@@ -47,28 +47,31 @@ def _det(ax: float, ay: float, bx: float, by: float) -> float:
 
 @njit(cache=False, error_model="numpy", fastmath=_FAST)
 def cone_sides(ux: float, uy: float, radius: float):
-    """Right and left unit sides of the cone from the origin tangent to the disc ``D(u, R)``."""
+    """Right and left unit sides of the cone from the origin tangent to the disc ``D(u, R)``,
+    and ``sin(2 * half-angle)``. Requires ``|u| > R``; no trigonometric calls."""
     dist = math.sqrt(ux * ux + uy * uy)
-    ang = math.atan2(uy, ux)
-    half = math.asin(radius / dist)
+    ex = ux / dist
+    ey = uy / dist
+    sn = radius / dist
+    cs = math.sqrt(max(1.0 - sn * sn, 0.0))
     return (
-        math.cos(ang - half),
-        math.sin(ang - half),
-        math.cos(ang + half),
-        math.sin(ang + half),
-        half,
+        ex * cs + ey * sn,
+        -ex * sn + ey * cs,
+        ex * cs - ey * sn,
+        ex * sn + ey * cs,
+        2.0 * sn * cs,
     )
 
 
 @njit(cache=False, error_model="numpy", fastmath=_FAST)
-def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, half):
+def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
     """Apex of HRVO_{A|B} (Snape et al. 2011).
 
     The VO of B has apex ``v_B``; the RVO has apex ``(v_A + v_B) / 2`` and the same sides. When
     ``v_A`` lies left of the RVO centre line (``det(u, v_A - v_B) > 0``) the HRVO keeps the RVO's
     left side and the VO's right side, so its apex is their intersection; otherwise the mirror.
     """
-    d = 2.0 * math.sin(half) * math.cos(half)
+    d = sin2
     wx = vax - vbx
     wy = vay - vby
     if _det(ux, uy, wx, wy) > 0.0:
@@ -91,35 +94,37 @@ def _valid(cx, cy, e1, e2, k, apex, s1, s2):
 
 
 @njit(cache=False, error_model="numpy", fastmath=_FAST)
-def _collision_times(vel, k, apex, cen, rad, kind, out):
-    """Earliest collision time ``out[q]`` of each velocity ``vel[q]`` over the ``k`` regions
-    (``inf``: never; 0: already in contact and approaching)."""
-    nq = vel.shape[0]
-    out[:] = np.inf
+def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
+    """``out[q] = 1 / tc(v_q)``: inverse of the earliest collision time of velocity
+    ``(vx[q], vy[q])`` over the ``k`` regions (0: never; ``inf``: in contact and approaching).
+
+    Inverse times need no division per velocity, and the loops vectorise.
+    """
+    nq = vx.shape[0]
+    for q in range(nq):
+        out[q] = 0.0
     for j in range(k):
         ux = cen[j, 0]
         uy = cen[j, 1]
         if kind[j] == WALL:
-            gap = max(rad[j], 0.0)
+            inv_gap = 1.0 / rad[j] if rad[j] > 0.0 else np.inf
             for q in range(nq):
-                vn = vel[q, 0] * ux + vel[q, 1] * uy
-                if vn > 0.0:
-                    t = gap / vn
-                    if t < out[q]:
-                        out[q] = t
+                vn = vx[q] * ux + vy[q] * uy
+                out[q] = max(out[q], vn * inv_gap if vn > 0.0 else 0.0)
             continue
         ax = apex[j, 0]
         ay = apex[j, 1]
-        cc = max(ux * ux + uy * uy - rad[j] * rad[j], 0.0)
+        cc = ux * ux + uy * uy - rad[j] * rad[j]
+        inv_cc = 1.0 / cc if cc > 0.0 else np.inf
+        cc = max(cc, 0.0)
         for q in range(nq):
-            wx = vel[q, 0] - ax
-            wy = vel[q, 1] - ay
+            wx = vx[q] - ax
+            wy = vy[q] - ay
             wu = wx * ux + wy * uy
             disc = wu * wu - (wx * wx + wy * wy) * cc
-            if wu > 0.0 and disc >= 0.0:
-                t = cc / (wu + math.sqrt(disc))
-                if t < out[q]:
-                    out[q] = t
+            # 1 / t = (wu + sqrt(disc)) / cc for the smaller root t = cc / (wu + sqrt(disc))
+            inv = (wu + math.sqrt(max(disc, 0.0))) * inv_cc
+            out[q] = max(out[q], inv if (wu > 0.0) & (disc >= 0.0) else 0.0)
 
 
 @njit(cache=False, error_model="numpy", fastmath=_FAST)
@@ -149,9 +154,11 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     fell_back = np.zeros(n, np.bool_)
     r_rr = 2.0 * r + 2.0 * c + pad
     ns = samples.shape[0]
-    cand = np.empty((ns + 1, 2))
-    cand[1:] = vmax * samples
-    tcs = np.empty(ns + 1)
+    cand_x = np.empty(ns + 1)
+    cand_y = np.empty(ns + 1)
+    cand_x[1:] = vmax * samples[:, 0]
+    cand_y[1:] = vmax * samples[:, 1]
+    inv_tc = np.empty(ns + 1)
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
     for i in range(n):
         k = 0
@@ -169,9 +176,9 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
             cen[k, 1] = uy
             made = False
             if dist > r_rr:
-                a1x, a1y, a2x, a2y, half = cone_sides(ux, uy, r_rr)
-                if 2.0 * math.sin(half) * math.cos(half) > _MIN_CONE_SIN:
-                    ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, half)
+                a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, r_rr)
+                if sin2 > _MIN_CONE_SIN:
+                    ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, sin2)
                     apex[k, 0] = ax
                     apex[k, 1] = ay
                     s1[k, 0] = a1x
@@ -203,8 +210,8 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
             apex[k, 1] = 0.0
             made = False
             if dist > big:
-                a1x, a1y, a2x, a2y, half = cone_sides(ux, uy, big)
-                if 2.0 * math.sin(half) * math.cos(half) > _MIN_CONE_SIN:
+                a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, big)
+                if sin2 > _MIN_CONE_SIN:
                     s1[k, 0] = a1x
                     s1[k, 1] = a1y
                     s2[k, 0] = a2x
@@ -355,21 +362,18 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
             # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
             # velocities; standstill (bx, by = 0) if every one collides at once
             fell_back[i] = True
-            cand[0, 0] = vdx
-            cand[0, 1] = vdy
-            _collision_times(cand, k, apex, cen, rad, kind, tcs)
+            cand_x[0] = vdx
+            cand_y[0] = vdy
+            _inverse_collision_times(cand_x, cand_y, k, apex, cen, rad, kind, inv_tc)
             bestp = np.inf
             for q in range(ns + 1):
-                tc = tcs[q]
-                if tc <= 0.0:
+                if inv_tc[q] == np.inf:
                     continue
-                pen = math.sqrt((cand[q, 0] - vdx) ** 2 + (cand[q, 1] - vdy) ** 2)
-                if tc < np.inf:
-                    pen += w / tc
+                pen = w * inv_tc[q] + math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2)
                 if pen < bestp:
                     bestp = pen
-                    bx = cand[q, 0]
-                    by = cand[q, 1]
+                    bx = cand_x[q]
+                    by = cand_y[q]
         out[i, 0] = bx
         out[i, 1] = by
     return out, fell_back

@@ -66,7 +66,7 @@ def hrvo_cone(
             f"hrvo_cone: robots {float(np.hypot(*u))} apart, need > combined radius "
             f"{combined_radius}"
         )
-    s1x, s1y, s2x, s2y, half = cone_sides(float(u[0]), float(u[1]), float(combined_radius))
+    s1x, s1y, s2x, s2y, sin2 = cone_sides(float(u[0]), float(u[1]), float(combined_radius))
     ax, ay = hrvo_apex(
         float(v_a[0]),
         float(v_a[1]),
@@ -78,7 +78,7 @@ def hrvo_cone(
         s1y,
         s2x,
         s2y,
-        half,
+        sin2,
     )
     return np.array([ax, ay]), np.array([s1x, s1y]), np.array([s2x, s2y])
 
@@ -140,7 +140,7 @@ class HRVONavigator:
         neighbor_distance: float | None = None,
         max_neighbors: int | None = None,
         w: float = 1.0,
-        samples: int = 256,
+        samples: int = 128,
     ) -> None:
         self.radius = _positive("radius", radius)
         self.clearance = _positive("clearance", clearance, allow_zero=True)
