@@ -19,6 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
+# Compiled kernels are cached next to this file (or in the user cache when that is read-only);
+# numba recompiles when this file changes, so a stale or missing cache only costs compile time.
+_CACHE = True
+
 CONE = 0
 DISC = 1
 WALL = 2
@@ -40,12 +44,12 @@ _CONTACT_SLACK = 1e-20
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def _det(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def cone_sides(ux: float, uy: float, radius: float):
     """Right and left unit sides of the cone from the origin tangent to the disc ``D(u, R)``,
     and ``sin(2 * half-angle)``. Requires ``|u| > R``; no trigonometric calls."""
@@ -63,7 +67,7 @@ def cone_sides(ux: float, uy: float, radius: float):
     )
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
     """Apex of HRVO_{A|B} (Snape et al. 2011).
 
@@ -81,7 +85,7 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
     return vbx + s * s2x, vby + s * s2y
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def _valid(cx, cy, e1, e2, k, apex, s1, s2):
     for j in range(k):
         if j == e1 or j == e2:
@@ -93,7 +97,7 @@ def _valid(cx, cy, e1, e2, k, apex, s1, s2):
     return True
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
     """``out[q] = 1 / tc(v_q)``: inverse of the earliest collision time of velocity
     ``(vx[q], vy[q])`` over the ``k`` regions (0: never; ``inf``: in contact and approaching).
@@ -127,7 +131,7 @@ def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
             out[q] = max(out[q], inv if (wu > 0.0) & (disc >= 0.0) else 0.0)
 
 
-@njit(cache=False, error_model="numpy", fastmath=_FAST)
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples):
     """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21).
 
@@ -379,7 +383,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     return out, fell_back
 
 
-@njit(cache=False, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def _pair_contact(qx, qy, ex, ey, c0):
     """Largest ``s`` in [0, 1] with ``|q + s' e|^2 - thr^2 >= 0`` for all ``s' <= s``.
 
@@ -400,7 +404,7 @@ def _pair_contact(qx, qy, ex, ey, c0):
     return max(s, 0.0)
 
 
-@njit(cache=False, error_model="numpy")
+@njit(cache=_CACHE, error_model="numpy")
 def scale_pairs(p, d, alpha, pi, pj, thr, max_sweeps):
     """Shrink the step fractions ``alpha`` (in place) until no listed pair comes closer than
     ``thr`` (or its current distance, when that is smaller) along the straight step.
