@@ -145,6 +145,9 @@ def _parser() -> argparse.ArgumentParser:
     from .viz import add_commands as add_viz_commands
 
     add_viz_commands(sub)
+    from .reproduce import add_commands as add_reproduce_commands
+
+    add_reproduce_commands(sub)
     return p
 
 
