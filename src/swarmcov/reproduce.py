@@ -412,15 +412,20 @@ def _figure4(s2: _Runs, figures: Path) -> None:
         save_figure(fig, figures / f"{name}.png")
 
 
+_AT_MEASUREMENT = ("max_variance", "mean_variance", "mse")
+
+
 def _time_curves(runs: _Runs, frame, column: str, grid: np.ndarray) -> np.ndarray:
     """Each run's metric against mission time on ``grid``, held at its last value after the
-    run ended (step interpolation: the value of the latest iteration started)."""
+    run ended (step interpolation). Estimation metrics are recorded at an iteration's
+    measurement (its start), the coverage cost at its end (the robots' final positions)."""
     out = []
     for rid in frame["run_id"]:
         m = runs.metrics(rid)
-        starts = np.concatenate([[0.0], m["mission_time_s"][:-1]])  # iteration k measures here
-        idx = np.searchsorted(starts, grid, side="right") - 1
-        out.append(m[column][np.clip(idx, 0, len(starts) - 1)])
+        ends = m["mission_time_s"]
+        at = np.concatenate([[0.0], ends[:-1]]) if column in _AT_MEASUREMENT else ends
+        idx = np.searchsorted(at, grid, side="right") - 1
+        out.append(m[column][np.clip(idx, 0, len(at) - 1)])
     return np.array(out)
 
 
