@@ -86,7 +86,14 @@ def test_outputs_follow_the_contract(tmp_path):
     p = traj["positions"]
     d = np.linalg.norm(p[:, :, None] - p[:, None, :], axis=3) + np.eye(4) * 1e9
     assert summary["min_robot_clearance"] == pytest.approx(d.min() - 2 * config.robots.radius)
-    # the posterior is the GP given exactly the recorded measurements (direct batch solve)
+    _assert_posterior_matches_measurements(out)
+    # the resolved configuration re-runs to the same mission
+    again = swarmcov.run(swarmcov.load_scenario(str(out / "config.toml")), seed=2)
+    np.testing.assert_array_equal(again.positions, result.positions)
+
+
+def _assert_posterior_matches_measurements(out):
+    """The saved posterior is the GP given exactly measurements.csv (direct batch solve)."""
     rows = np.loadtxt(out / "measurements.csv", delimiter=",", skiprows=1)
     post = np.load(out / "posterior.npz")
     x, y = rows[:, 2:4], rows[:, 4]
@@ -103,9 +110,19 @@ def test_outputs_follow_the_contract(tmp_path):
     var = 1 - np.sum(ks * cho_solve(f, ks), axis=0)
     np.testing.assert_allclose(post["mean"].ravel(), mean, atol=1e-8)
     np.testing.assert_allclose(post["variance"].ravel(), var, atol=1e-8)
-    # the resolved configuration re-runs to the same mission
-    again = swarmcov.run(swarmcov.load_scenario(str(out / "config.toml")), seed=2)
-    np.testing.assert_array_equal(again.positions, result.positions)
+
+
+def test_measuring_along_trajectories(tmp_path):
+    base = _short("scenario1", "robots=4")
+    plain = swarmcov.run(base, seed=3)
+    along = swarmcov.run(apply_overrides(base, ["mission.measure_every_steps=5"]), seed=3)
+    assert len(along.measurements) > len(plain.measurements)
+    # every along-trajectory measurement was taken at a recorded trajectory position
+    pos = along.positions.reshape(-1, 2)
+    m = along.measurements[:, 2:4]
+    d = np.min(np.linalg.norm(m[:, None] - pos[None], axis=2), axis=1)
+    assert d.max() == 0.0
+    _assert_posterior_matches_measurements(along.save(tmp_path / "along"))
 
 
 def test_variance_threshold_stops_and_strategy2_runs():

@@ -258,14 +258,23 @@ class NavigationConfig:
 @dataclass(frozen=True)
 class MissionConfig:
     """Algorithm 1: ``iterations`` (N_total), ``strategy`` 1 or 2 (Algorithm 4) and the optional
-    stop rule ``var_threshold`` (stop once max posterior variance over reachable space is below)."""
+    stop rule ``var_threshold`` (stop once max posterior variance over reachable space is below).
+
+    ``measure_every_steps = k > 0`` also measures along the trajectories, every ``k`` navigation
+    steps (an option beyond the paper, which measures once per iteration: ``0``)."""
 
     iterations: int = 100
     strategy: int = 1
     var_threshold: float | None = None
+    measure_every_steps: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "iterations", _int("mission", "iterations", self.iterations, 1))
+        object.__setattr__(
+            self,
+            "measure_every_steps",
+            _int("mission", "measure_every_steps", self.measure_every_steps, 0),
+        )
         if self.strategy not in (1, 2) or isinstance(self.strategy, bool):
             raise ConfigError(f"mission.strategy: must be 1 or 2, got {self.strategy!r}")
         if self.var_threshold is not None:

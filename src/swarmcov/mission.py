@@ -135,6 +135,7 @@ def run(
     mean_grid = np.zeros(world.shape)
     var_grid = np.ones(world.shape)
     step_total = 0
+    posterior_stale = False
 
     for it in range(1, mc.iterations + 1):
         # ---------------------------------------------------------- 1. estimation
@@ -143,6 +144,7 @@ def run(
         measurements.append(np.column_stack([np.full(n, it), np.arange(n), positions, values]))
         estimator.add(positions, values)
         mean_flat, var_flat = estimator.grid_mean_variance()
+        posterior_stale = False
         mean_grid = mean_flat.reshape(world.shape)
         var_grid = var_flat.reshape(world.shape)
         density = np.clip(mean_grid, 0.0, None)
@@ -206,7 +208,8 @@ def run(
         steps = 0 if done else nc.steps_per_iteration
         dist = np.linalg.norm(positions - goals, axis=1)
         arrived = dist < nc.delta
-        for _ in range(steps):
+        along: list[np.ndarray] = []
+        for step in range(1, steps + 1):
             targets = current_targets(routes, route_index)
             preferred = -nc.k_prop * (positions - targets)
             speed = np.linalg.norm(preferred, axis=1, keepdims=True)
@@ -224,6 +227,8 @@ def run(
             min_obst = min(min_obst, obst_cl)
             if robot_cl < 0 or obst_cl < 0:
                 collision_steps += 1
+            if mc.measure_every_steps and step % mc.measure_every_steps == 0:
+                along.append(positions)
             route_index = advance(positions, routes, route_index, nc.delta, world.obstacles, margin)
             arrived = np.linalg.norm(positions - goals, axis=1) < nc.delta
             if mc.strategy == 1 and arrived.all():
@@ -231,6 +236,15 @@ def run(
             if mc.strategy == 2 and arrived.sum() > n // 2:
                 break
         t_nav = time.perf_counter() - t0
+        if along:
+            t0 = time.perf_counter()
+            pts = np.concatenate(along, axis=0)
+            vals = phi.measure(pts, rng, config.field.noise_variance)
+            robot_ids = np.tile(np.arange(n), len(along))
+            measurements.append(np.column_stack([np.full(len(pts), it), robot_ids, pts, vals]))
+            estimator.add(pts, vals)
+            posterior_stale = True
+            t_est += time.perf_counter() - t0
 
         goals_log.append(goals)
         explore_log.append(explore.copy())
@@ -259,6 +273,9 @@ def run(
             reached_threshold = True
             break
 
+    if posterior_stale:  # measurements taken along the last iteration's trajectories
+        mean_flat, var_flat = estimator.grid_mean_variance()
+        mean_grid, var_grid = mean_flat.reshape(world.shape), var_flat.reshape(world.shape)
     metrics = {k: np.array([row[k] for row in rows]) for k in METRIC_COLUMNS}
     extras: dict[str, Any] = {
         "routes": np.array(route_rows, dtype=float).reshape(-1, 5),

@@ -1,0 +1,70 @@
+"""Mission benchmark: wall time of the default run and the real-time factor of Scenario 2.
+
+Prints a table: scenario, robots, iterations, simulated mission time, wall time, real-time
+factor (simulated / wall) and the share of each stage. The first, untimed run compiles the
+navigation kernels so that compilation is not counted.
+
+    python bench/bench_mission.py [--iterations 100] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import swarmcov
+from swarmcov.config import apply_overrides
+
+STAGES = ("t_estimation_s", "t_partition_s", "t_planning_s", "t_navigation_s")
+
+
+def measure(name: str, overrides: list[str], seed: int) -> dict[str, float]:
+    config = apply_overrides(swarmcov.load_scenario(name), overrides)
+    t0 = time.perf_counter()
+    result = swarmcov.run(config, seed=seed)
+    wall = time.perf_counter() - t0
+    s = result.summary()
+    stage = {k: float(result.metrics[k].sum()) for k in STAGES}
+    return {
+        "scenario": name,
+        "robots": s["robots"],
+        "iterations": s["iterations"],
+        "mission_s": s["mission_time_s"],
+        "wall_s": wall,
+        "rtf": s["mission_time_s"] / wall,
+        "collisions": s["collisions"],
+        **{k: v / wall for k, v in stage.items()},
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--iterations", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    measure("scenario1", ["iterations=1", "navigation.timeout=0.5"], 0)  # compile kernels
+    rows = [
+        measure("scenario1", [f"iterations={args.iterations}"], args.seed),
+        measure("scenario2", [f"iterations={args.iterations}", "robots=16"], args.seed),
+        measure(
+            "scenario2",
+            [f"iterations={args.iterations}", "robots=16", "partition.distance=euclidean"],
+            args.seed,
+        ),
+    ]
+    head = (
+        f"{'scenario':10s} {'robots':>6s} {'iters':>5s} {'mission_s':>9s} {'wall_s':>7s} "
+        f"{'RTF':>6s} {'coll':>4s} {'est%':>5s} {'part%':>5s} {'plan%':>5s} {'nav%':>5s}"
+    )
+    print(head)
+    for r, label in zip(rows, ["default", "n=16", "n=16 eucl"], strict=True):
+        print(
+            f"{r['scenario']:10s} {r['robots']:6d} {r['iterations']:5d} {r['mission_s']:9.1f} "
+            f"{r['wall_s']:7.2f} {r['rtf']:6.1f} {r['collisions']:4d} "
+            + " ".join(f"{100 * r[k]:5.1f}" for k in STAGES)
+            + f"  {label}"
+        )
+
+
+if __name__ == "__main__":
+    main()
