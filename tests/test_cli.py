@@ -5,6 +5,7 @@ import json
 import pytest
 
 from swarmcov.cli import main
+from swarmcov.scenarios import list_scenarios
 
 FAST = ["--iterations", "2", "--set", "navigation.timeout=1.0", "--quiet"]
 
@@ -39,7 +40,7 @@ def test_run_options_reach_the_config(tmp_path):
 def test_scenarios_lists_presets(capsys):
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == ["scenario1", "scenario2", "scenario3"]
+    assert [line.split()[0] for line in lines] == list_scenarios()
 
 
 BAD_FILES = {

@@ -18,7 +18,7 @@ def test_defaults_are_the_papers():
 
 
 def test_presets_registered_and_described():
-    assert list_scenarios() == ["scenario1", "scenario2", "scenario3"]
+    assert list_scenarios() == ["scenario1", "scenario2", "scenario3", "swarm256"]
     for name, desc in scenario_descriptions().items():
         assert desc, name
         assert load_scenario(name).name == name
