@@ -272,7 +272,8 @@ def cluster():
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",
+            scheduler_kwargs={"dashboard": False},
             silence_logs=logging.CRITICAL,
         )
     client = Client(lc)
@@ -341,6 +342,19 @@ def test_second_sweep_computes_nothing_and_results_are_reproducible(tmp_path, cl
         for name in ("config.toml", "measurements.csv", "posterior.npz", "trajectory.npz"):
             a = (tmp_path / "a" / "runs" / rid / name).read_bytes()
             assert a == (tmp_path / "b" / "runs" / rid / name).read_bytes()
+
+
+def test_failed_runs_are_recorded_and_attempted_again_on_resume(tmp_path, cluster):
+    lc, _ = cluster
+    sweep = parse_sweep(f'scenario = "scenario3"\nseeds = 1\n{FAST}\n[grid]\nrobots = [2, 400]\n')
+    for attempt in range(2):
+        outcome = run_sweep(sweep, tmp_path, scheduler=lc.scheduler_address, snapshot=False)
+        assert (outcome.skipped, outcome.ok, outcome.failed) == (attempt, 1, 1)
+        table = _table(tmp_path)
+        assert list(table["status"]) == ["ok", "failed"]
+        assert table["error"][0] == "" and "do not fit" in table["error"][1]
+        assert table["mission_time_s"].notna().tolist() == [True, False]
+        assert _sweep_dirs(tmp_path) == [table["run_id"][0]]
 
 
 def _until(predicate, timeout: float, what: str) -> None:

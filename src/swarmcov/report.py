@@ -120,6 +120,7 @@ def plot_report(table, metric: str, by: Sequence[str], path: str | os.PathLike[s
     import numpy as np
     import pandas as pd
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(6.4, 4.2), layout="constrained")
     ax = fig.add_subplot()
@@ -143,10 +144,13 @@ def plot_report(table, metric: str, by: Sequence[str], path: str | os.PathLike[s
             ax.errorbar(xs, part["mean"], yerr=yerr, marker="o", capsize=4, label=name)
         if not numeric_x:
             ax.set_xticks(range(len(categories)), categories)
+        elif pd.api.types.is_integer_dtype(table[x_key]):
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel(x_key)
         if rest:
             ax.legend()
     ax.set_ylabel(f"{metric} (mean, 95% CI)")
+    ax.set_title(f"{metric} over seeds (n = {int(table['n'].min())}..{int(table['n'].max())})")
     ax.grid(alpha=0.3)
     dest = Path(path)
     tmp = dest.with_name(f".{dest.name}.tmp")

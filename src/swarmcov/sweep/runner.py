@@ -231,7 +231,8 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",  # any free port: never clashes with another sweep
+            scheduler_kwargs={"dashboard": False},
             silence_logs=logging.ERROR,
         )
     try:
