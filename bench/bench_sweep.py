@@ -66,7 +66,8 @@ def _on_cluster(sweep, workers: int, workdir: Path, iterations: int, robots: int
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",
+        scheduler_kwargs={"dashboard": False},
         silence_logs=logging.ERROR,
     )
     client = Client(cluster)
