@@ -345,12 +345,12 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                                 fx = s2[b2, 0]
                                 fy = s2[b2, 1]
                             d = _det(ex, ey, fx, fy)
-                            if d == 0.0:
+                            sn = _det(dax, day, fx, fy)
+                            tn = _det(dax, day, ex, ey)
+                            # s = sn / d >= 0 and t = tn / d >= 0, without dividing
+                            if d == 0.0 or sn * d < 0.0 or tn * d < 0.0:
                                 continue
-                            s = _det(dax, day, fx, fy) / d
-                            t = _det(dax, day, ex, ey) / d
-                            if s < 0.0 or t < 0.0:
-                                continue
+                            s = sn / d
                             cx = apex[a, 0] + s * ex
                             cy = apex[a, 1] + s * ey
                             dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
