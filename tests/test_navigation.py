@@ -189,7 +189,7 @@ def worlds(draw):
     return seed, radius, clearance, domain, obstacles, p, v_max, dt
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(worlds(), st.sampled_from(["goals", "random", "adversarial"]), st.integers(5, 40))
 def test_safety_invariant_random_worlds(world, mode, steps):
     seed, radius, clearance, domain, obstacles, p, v_max, dt = world
@@ -218,6 +218,45 @@ def test_safety_invariant_random_worlds(world, mode, steps):
             pref = 10 * v_max * (p[np.argmin(d, axis=1)] - p)
         v = nav.step(p, v, pref)
         assert np.all(np.linalg.norm(v, axis=1) <= v_max * (1 + 1e-12))
+        p = p + dt * v
+        rr, ob = clearances(p, radius, obstacles, domain)
+        assert rr >= -TOL
+        assert ob >= -TOL
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.05, 0.2),
+    st.integers(0, 3),
+    st.sampled_from([0.0, 0.02]),
+)
+def test_safety_invariant_touching_hex_crowd(seed, radius, m, clearance):
+    """Robots packed on a hexagonal lattice with centres exactly 2r apart (every neighbour in
+    contact), obstacles and walls touching, everyone driven toward random points or each other."""
+    rng = np.random.default_rng(seed)
+    side = 2.0
+    domain = (0.0, side, 0.0, side)
+    rows = np.arange(radius, side - radius + 1e-12, math.sqrt(3) * radius)
+    pts = [
+        (radius + (j % 2) * radius + 2 * radius * i, y)
+        for j, y in enumerate(rows)
+        for i in range(int((side - 2 * radius) / (2 * radius)) + 1)
+    ]
+    p = np.array([q for q in pts if q[0] <= side - radius])
+    obstacles = np.column_stack([rng.uniform(0.3, 1.7, (m, 2)), rng.uniform(0.05, 0.25, m)])
+    if m:
+        d = np.linalg.norm(p[:, None] - obstacles[None, :, :2], axis=2)
+        p = p[np.all(d >= obstacles[None, :, 2] + radius, axis=1)]
+    v_max, dt = 1.0, 0.1
+    nav = HRVONavigator(radius=radius, clearance=clearance, v_max=v_max, dt=dt,
+                        obstacles=obstacles, domain=domain, neighbor_distance=6 * radius,
+                        max_neighbors=6)
+    v = np.zeros_like(p)
+    targets = rng.uniform(0, side, p.shape)
+    for k in range(15):
+        pref = 10.0 * (targets - p) if k % 2 else rng.normal(scale=3.0, size=p.shape)
+        v = nav.step(p, v, pref)
         p = p + dt * v
         rr, ob = clearances(p, radius, obstacles, domain)
         assert rr >= -TOL
