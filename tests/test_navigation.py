@@ -249,9 +249,16 @@ def test_safety_invariant_touching_hex_crowd(seed, radius, m, clearance):
         d = np.linalg.norm(p[:, None] - obstacles[None, :, :2], axis=2)
         p = p[np.all(d >= obstacles[None, :, 2] + radius, axis=1)]
     v_max, dt = 1.0, 0.1
-    nav = HRVONavigator(radius=radius, clearance=clearance, v_max=v_max, dt=dt,
-                        obstacles=obstacles, domain=domain, neighbor_distance=6 * radius,
-                        max_neighbors=6)
+    nav = HRVONavigator(
+        radius=radius,
+        clearance=clearance,
+        v_max=v_max,
+        dt=dt,
+        obstacles=obstacles,
+        domain=domain,
+        neighbor_distance=6 * radius,
+        max_neighbors=6,
+    )
     v = np.zeros_like(p)
     targets = rng.uniform(0, side, p.shape)
     for k in range(15):
@@ -298,7 +305,9 @@ def test_preferred_velocity_slows_in_last_step():
 
 
 def test_result_save(tmp_path):
-    res = simulate(circle_spec(robots=4, circle_radius=10.0))
+    ticks: list[int] = []
+    res = simulate(circle_spec(robots=4, circle_radius=10.0), progress=ticks.append)
+    assert sum(ticks) == res.steps
     out = res.save(tmp_path / "run")
     summary = json.loads((out / "summary.json").read_text())
     for key in (

@@ -371,11 +371,12 @@ def _static_clearance(spec: NavigationSpec, p: np.ndarray) -> float:
 
 
 def simulate(
-    spec: NavigationSpec, progress: Callable[[int, int], None] | None = None
+    spec: NavigationSpec, progress: Callable[[int], object] | None = None
 ) -> NavigationResult:
     """Run ``spec`` until every robot is within ``goal_radius`` of its goal or ``max_steps``.
 
-    ``progress(step, max_steps)`` is called after every step when given.
+    ``progress(1)`` is called after every step when given (the number of steps just done, so
+    a ``tqdm`` bar's ``update`` can be passed directly; the total is ``spec.max_steps``).
     """
     nav = spec.navigator()
     n = spec.robots
@@ -413,7 +414,7 @@ def simulate(
         record(pos)
         done = arrived(pos)
         if progress is not None:
-            progress(len(frames) - 1, spec.max_steps)
+            progress(1)
     wall = time.perf_counter() - t_start
     positions = np.stack(frames)
     steps = len(frames) - 1
