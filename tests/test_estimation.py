@@ -306,14 +306,14 @@ def test_cells_equals_exact_gp_on_snapped_points(kind):
     cells = CellGaussianProcess(kind, SCALE, NOISE)
     cells.attach_grid(world.centres)
     exact = GaussianProcess(kind, SCALE, NOISE)
-    # a small region, so that cells are revisited many times and the system is rebuilt
+    # a small region, so that cells are revisited many times
     for _ in range(40):
         x = 0.3 + 0.2 * rng.random((16, 2))
         y = field(x) + rng.normal(0.0, np.sqrt(NOISE), len(x))
         cells.add(x, y)
         exact.add(world.centres[world.flat_index(x)], y)
     assert cells.n_points == exact.n_points == 640
-    assert cells.n_rows <= 2 * cells.n_cells < exact.n_points
+    assert cells.n_cells < exact.n_points
     np.testing.assert_array_equal(cells.snap(exact.points_), world.flat_index(exact.points_))
     mean_ref, var_ref = exact.predict(QUERY)
     mean, var = cells.predict(QUERY)
@@ -325,18 +325,42 @@ def test_cells_equals_exact_gp_on_snapped_points(kind):
     np.testing.assert_allclose(gv, ev, rtol=0, atol=1e-8)
 
 
-def test_cells_system_is_bounded_by_visited_cells():
+def test_cells_memory_is_fixed_by_the_grid():
+    """However many measurements, the state is the grid's mean and covariance."""
     world = World(spacing=0.1)
+    q = len(world.centres)
     rng = np.random.default_rng(19)
     cells = CellGaussianProcess()
     cells.attach_grid(world.centres)
+    sizes = []
     for _ in range(100):
         x = rng.random((100, 2))
         cells.add(x, field(x))
+        sizes.append(sum(a.nbytes for a in vars(cells).values() if isinstance(a, np.ndarray)))
     assert cells.n_points == 10_000
-    assert cells.n_cells == len(world.centres)
-    assert cells.n_rows <= 2 * len(world.centres)
+    assert cells.n_cells == q
+    assert len(set(sizes)) == 1
     np.testing.assert_array_equal(cells.counts_.sum(), 10_000)
+    cov = cells.covariance_
+    np.testing.assert_array_equal(cov, cov.T)
+    np.testing.assert_allclose(np.diag(cov), cells.grid_mean_variance()[1], rtol=0, atol=0)
+
+
+def test_cells_batch_equals_one_at_a_time():
+    """Kalman updates commute: one batch, or its measurements one by one, give one posterior."""
+    world = World(spacing=0.1)
+    rng = np.random.default_rng(29)
+    x = rng.random((60, 2))
+    y = field(x) + rng.normal(0.0, np.sqrt(NOISE), len(x))
+    whole = CellGaussianProcess()
+    whole.attach_grid(world.centres)
+    whole.add(x, y)
+    single = CellGaussianProcess()
+    single.attach_grid(world.centres)
+    for i in range(len(x)):
+        single.add(x[i : i + 1], y[i : i + 1])
+    for a, b in zip(whole.grid_mean_variance(), single.grid_mean_variance(), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
 
 
 def test_cells_needs_grid_first_and_keeps_it():
@@ -376,7 +400,6 @@ def test_cells_equals_exact_on_snapped_points_any_batches(seed, kind, spacing, s
         y = rng.normal(0.0, 5.0, n)
         cells.add(x, y)
         exact.add(world.centres[world.flat_index(x)], y)
-    assert cells.n_rows <= 2 * cells.n_cells
     gm, gv = cells.grid_mean_variance()
     em, ev = exact.predict(world.centres)
     np.testing.assert_allclose(gm, em, rtol=0, atol=1e-8)

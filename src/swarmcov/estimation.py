@@ -32,6 +32,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg.blas import dsyrk
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
@@ -413,15 +414,25 @@ class GaussianProcess:
 
 # ------------------------------------------------------------------------ cells GP
 class CellGaussianProcess:
-    """GP regression on measurements snapped to the points of a fixed grid.
+    """GP regression on measurements snapped to the points of a fixed grid, in Kalman form.
 
     Each measurement is moved to the nearest point of the grid given to :meth:`attach_grid`
-    (for ``World.centres``: the centre of its cell). Duplicates at one location with noise
-    ``s^2`` are equivalent to one observation of their mean with noise ``s^2 / count``, so the
-    estimator stores one row per (cell, batch) and, whenever the rows outnumber twice the distinct
-    visited cells, rebuilds with one row per distinct cell from the per-cell count and sum. The
-    linear system is thus at most ``2 * min(visited cells, grid size)`` rows, whatever the number
-    of measurements, and the posterior is exactly that of the exact GP on the snapped points.
+    (for ``World.centres``: the centre of its cell). With every measurement on a grid point, the
+    posterior of the field on the ``q`` grid points is a Gaussian ``N(mu, Sigma)``, which the
+    estimator keeps directly: it starts at the prior ``N(0, K(grid, grid))`` and each batch is
+    one exact Kalman update. A batch's measurements at one grid point are equivalent to one
+    observation of their mean with noise ``s^2 / count``; for the ``k`` distinct grid points
+    ``c`` of a batch, with ``G = Sigma[:, c]``, ``S = Sigma[c, c] + diag(s^2 / count)`` and
+    ``H = G L_S^{-T}`` (``L_S`` the Cholesky factor of ``S``)::
+
+        mu    += H L_S^{-1} (mean - mu[c])
+        Sigma -= H H^T                       (one rank-k symmetric update, lower triangle)
+
+    so an add costs ``O(k q^2)`` flops and memory is ``q^2`` floats (50 MB for 2,500 cells),
+    whatever the number of measurements: no system grows and nothing is ever rebuilt. The
+    posterior is that of the exact GP on the snapped measurements (the test suite checks
+    agreement to 1e-8). :meth:`predict` at arbitrary points solves the system of the visited
+    grid points once per change of data (``O(c^3)`` for ``c`` visited points).
 
     Parameters are those of :class:`GaussianProcess`. :meth:`attach_grid` must be called before
     :meth:`add`.
@@ -432,12 +443,15 @@ class CellGaussianProcess:
     ) -> None:
         self.kernel, self.scale = _check_kernel(kernel, scale)
         self.noise_variance = _check_noise(noise_variance)
-        self._f = _Factor(self.kernel, self.scale)
         self._grid: np.ndarray | None = None
         self._tree: cKDTree | None = None
+        self._sigma = np.empty((0, 0), order="F")  # lower triangle holds the posterior covariance
+        self._mu = np.empty(0)
+        self._rows = np.empty((0, 1), dtype=np.intp)
         self._counts = np.zeros(0, dtype=np.int64)
         self._sums = np.zeros(0)
         self._n = 0
+        self._predictor: tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __repr__(self) -> str:
         return (
@@ -457,11 +471,6 @@ class CellGaussianProcess:
         return int(np.count_nonzero(self._counts))
 
     @property
-    def n_rows(self) -> int:
-        """Size of the linear system currently factored."""
-        return self._f.m
-
-    @property
     def counts_(self) -> np.ndarray:
         """Measurements per grid point, ``(q,)``."""
         return _readonly(self._counts)
@@ -471,72 +480,119 @@ class CellGaussianProcess:
         """Sum of the measured values per grid point, ``(q,)``."""
         return _readonly(self._sums)
 
+    @property
+    def covariance_(self) -> np.ndarray:
+        """Posterior covariance on the grid, ``(q, q)``, assembled as a new symmetric array."""
+        low = np.tril(self._sigma)
+        return low + np.tril(low, -1).T
+
     def snap(self, points: np.ndarray) -> np.ndarray:
         """Index into the grid of the grid point nearest to each of ``points`` ``(m, 2)``."""
         if self._tree is None:
             raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
         _, idx = self._tree.query(_as_points(points))
-        return np.asarray(idx, dtype=np.int64)
+        return np.asarray(idx, dtype=np.intp)
 
     def attach_grid(self, grid: np.ndarray) -> None:
         """Fix the grid ``(q, 2)`` that measurements snap to and whose posterior is kept.
 
-        Only allowed before the first measurement (the statistics are per grid point).
+        Only allowed before the first measurement (the statistics are per grid point). Costs
+        one ``(q, q)`` kernel matrix: the prior covariance.
         """
         g = _as_points(grid, "grid")
         if self._n:
             raise RuntimeError("estimation: the cells estimator's grid cannot change after add()")
-        if g.shape[0] == 0:
+        q = g.shape[0]
+        if q == 0:
             raise ValueError("grid: must hold at least one point")
         self._grid = g.copy()
         self._grid.setflags(write=False)
         self._tree = cKDTree(self._grid)
-        self._counts = np.zeros(g.shape[0], dtype=np.int64)
-        self._sums = np.zeros(g.shape[0])
-        self._f = _Factor(self.kernel, self.scale)
-        self._f.attach_grid(self._grid)
+        self._sigma = np.asfortranarray(_kernel(self.kernel, self.scale, g, g))
+        self._mu = np.zeros(q)
+        self._rows = np.arange(q, dtype=np.intp)[:, None]
+        self._counts = np.zeros(q, dtype=np.int64)
+        self._sums = np.zeros(q)
+        self._predictor = None
+
+    def _columns(self, cells: np.ndarray) -> np.ndarray:
+        """``Sigma[:, cells]`` ``(q, k)`` read from the lower triangle."""
+        c = cells[None, :]
+        return self._sigma[np.maximum(self._rows, c), np.minimum(self._rows, c)]
 
     def add(self, points: np.ndarray, values: np.ndarray) -> None:
-        """Add measurements ``values`` ``(m,)`` taken at ``points`` ``(m, 2)``."""
+        """Add measurements ``values`` ``(m,)`` taken at ``points`` ``(m, 2)``.
+
+        Costs ``O(k q^2)`` for ``k`` distinct grid points among the measurements, independent of
+        the number of measurements before.
+        """
         pts = _as_points(points)
         vals = _as_values(values, pts.shape[0])
         if pts.shape[0] == 0:
             return
         idx = self.snap(pts)
-        assert self._grid is not None
         cells, inverse, count = np.unique(idx, return_inverse=True, return_counts=True)
         total = np.bincount(inverse, weights=vals, minlength=cells.shape[0])
-        # the new rows are grid points, so L^{-1} K(X, new) is read off the grid's V
-        self._f.extend(
-            self._grid[cells],
-            total / count,
-            self.noise_variance / count,
-            bt=self._f.grid_columns(cells),
-        )
+        g = self._columns(cells)  # (q, k)
+        s = g[cells]
+        s[np.diag_indices_from(s)] += self.noise_variance / count
+        try:
+            ls = cholesky(s, lower=True, check_finite=False)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(
+                "estimation: the posterior covariance of the measured cells is numerically "
+                "singular; increase noise_variance"
+            ) from exc
+        ht = solve_triangular(ls, g.T, lower=True, check_finite=False)  # (k, q) = H^T
+        r = solve_triangular(ls, total / count - self._mu[cells], lower=True, check_finite=False)
+        # commit: nothing above modified state, so a failure leaves the posterior intact
+        self._mu += ht.T @ r
+        dsyrk(-1.0, ht.T, beta=1.0, c=self._sigma, lower=1, overwrite_c=1)
         np.add.at(self._counts, cells, count)
         np.add.at(self._sums, cells, total)
         self._n += pts.shape[0]
-        if self._f.m > 2 * self.n_cells:
-            self._rebuild()
+        self._predictor = None
 
-    def _rebuild(self) -> None:
-        assert self._grid is not None
-        cells = np.flatnonzero(self._counts)
-        count = self._counts[cells]
-        f = _Factor(self.kernel, self.scale)
-        f.extend(self._grid[cells], self._sums[cells] / count, self.noise_variance / count)
-        f.attach_grid(self._grid)
-        self._f = f
+    def _factor(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if self._predictor is None:
+            assert self._grid is not None
+            cells = np.flatnonzero(self._counts)
+            count = self._counts[cells]
+            x = self._grid[cells]
+            k = _kernel(self.kernel, self.scale, x, x)
+            k[np.diag_indices_from(k)] += self.noise_variance / count
+            lc = cholesky(k, lower=True, check_finite=False)
+            w = solve_triangular(lc, self._sums[cells] / count, lower=True, check_finite=False)
+            self._predictor = (self._n, cells, x, lc, w)
+        return self._predictor
 
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``."""
-        return self._f.predict(_as_points(points))
+        """Posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``.
+
+        Solves the system of the visited grid points (cached until the next :meth:`add`).
+        """
+        pts = _as_points(points)
+        if self._grid is None:
+            raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
+        mean = np.zeros(pts.shape[0])
+        var = np.full(pts.shape[0], PRIOR_VARIANCE)
+        if self._n == 0:
+            return mean, var
+        _, _, x, lc, w = self._factor()
+        chunk = max(1, _CHUNK_ELEMENTS // x.shape[0])
+        for lo in range(0, pts.shape[0], chunk):
+            kx = _kernel(self.kernel, self.scale, x, pts[lo : lo + chunk])
+            v = solve_triangular(lc, kx, lower=True, check_finite=False)
+            mean[lo : lo + chunk] = v.T @ w
+            var[lo : lo + chunk] -= np.einsum("ij,ij->j", v, v)
+        return mean, np.maximum(var, 0.0, out=var)
 
     def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance ``(q,)`` on the attached grid."""
         if self._grid is None:
             raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
-        return self._f.grid_mean_variance()
+        var = np.diagonal(self._sigma).copy()
+        return self._mu.copy(), np.maximum(var, 0.0, out=var)
 
 
 # ------------------------------------------------------------------------- registry
