@@ -696,8 +696,14 @@ def _markdown(meta: dict[str, Any], f: dict[str, Any], table) -> str:
             f"- Paper: 9 robots fastest, 12 and 16 slower (crowding). Ours: fastest swarm size "
             f"{b[1]} (strategy 1) and {b[2]} (strategy 2): {_agree(b[1] == 9 and b[2] == 9)}.\n"
             f"- Magnitude: our strategy-1 mission times are a median {_fmt(f['t2_scale'], 2)} "
-            "times the paper's \"time spent\". Likely reasons: the paper's time includes "
-            "computation on its 2019 laptop, and its value is one run.\n"
+            'times the paper\'s "time spent". Likely reason: '
+            + (
+                "runs that stopped at the iteration cap count with the cap's time. "
+                if f["t2_reached"] < f["t2_runs"]
+                else ""
+            )
+            + "The paper's time mixes computation (on its 2019 laptop) with travel, and each "
+            "of its values is one run.\n"
         )
     add(
         f"- {f['t2_reached']} of {f['t2_runs']} Scenario 3 runs reached the variance threshold "
