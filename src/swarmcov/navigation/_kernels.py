@@ -163,6 +163,13 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     cand_x[1:] = vmax * samples[:, 0]
     cand_y[1:] = vmax * samples[:, 1]
     inv_tc = np.empty(ns + 1)
+    lx = np.empty(2 * cap)
+    ly = np.empty(2 * cap)
+    lax = np.empty(2 * cap)
+    lay = np.empty(2 * cap)
+    pd = np.empty(2 * cap)
+    pcx = np.empty(2 * cap)
+    pcy = np.empty(2 * cap)
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
     for i in range(n):
         k = 0
@@ -325,43 +332,47 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                             best = dd
                             bx = cx
                             by = cy
-            # sides against each other
-            for a in range(k - 1):
-                for b2 in range(a + 1, k):
-                    dax = apex[b2, 0] - apex[a, 0]
-                    day = apex[b2, 1] - apex[a, 1]
-                    for sa in range(2):
-                        if sa == 0:
-                            ex = s1[a, 0]
-                            ey = s1[a, 1]
-                        else:
-                            ex = s2[a, 0]
-                            ey = s2[a, 1]
-                        for sb in range(2):
-                            if sb == 0:
-                                fx = s1[b2, 0]
-                                fy = s1[b2, 1]
-                            else:
-                                fx = s2[b2, 0]
-                                fy = s2[b2, 1]
-                            d = _det(ex, ey, fx, fy)
-                            sn = _det(dax, day, fx, fy)
-                            tn = _det(dax, day, ex, ey)
-                            # s = sn / d >= 0 and t = tn / d >= 0, without dividing
-                            if d == 0.0 or sn * d < 0.0 or tn * d < 0.0:
-                                continue
-                            s = sn / d
-                            cx = apex[a, 0] + s * ex
-                            cy = apex[a, 1] + s * ey
-                            dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                            if (
-                                dd < best
-                                and cx * cx + cy * cy <= vmax2
-                                and _valid(cx, cy, a, b2, k, apex, s1, s2)
-                            ):
-                                best = dd
-                                bx = cx
-                                by = cy
+            # sides against each other: a branch-free (vectorisable) pass over the sides of
+            # later cones gives each intersection's distance to v_des (inf when the rays do
+            # not meet inside the speed disc); only those nearer than the best are validated
+            for j in range(k):
+                lx[2 * j] = s1[j, 0]
+                ly[2 * j] = s1[j, 1]
+                lx[2 * j + 1] = s2[j, 0]
+                ly[2 * j + 1] = s2[j, 1]
+                lax[2 * j] = apex[j, 0]
+                lay[2 * j] = apex[j, 1]
+                lax[2 * j + 1] = apex[j, 0]
+                lay[2 * j + 1] = apex[j, 1]
+            for ia in range(2 * k - 2):
+                ca = ia // 2
+                ax = lax[ia]
+                ay = lay[ia]
+                ex = lx[ia]
+                ey = ly[ia]
+                lo2 = 2 * ca + 2
+                for ib in range(lo2, 2 * k):
+                    fx = lx[ib]
+                    fy = ly[ib]
+                    d = ex * fy - ey * fx
+                    dax = lax[ib] - ax
+                    day = lay[ib] - ay
+                    sn = dax * fy - day * fx
+                    tn = dax * ey - day * ex
+                    ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
+                    sv = sn / d if d != 0.0 else 0.0
+                    cx = ax + sv * ex
+                    cy = ay + sv * ey
+                    ok = ok & (cx * cx + cy * cy <= vmax2)
+                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                    pd[ib] = dd if ok else np.inf
+                    pcx[ib] = cx
+                    pcy[ib] = cy
+                for ib in range(lo2, 2 * k):
+                    if pd[ib] < best and _valid(pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2):
+                        best = pd[ib]
+                        bx = pcx[ib]
+                        by = pcy[ib]
         if best == np.inf:
             # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
             # velocities; standstill (bx, by = 0) if every one collides at once
