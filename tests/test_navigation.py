@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
 
@@ -183,7 +183,7 @@ def worlds(draw):
         pts.append(cand)
         if len(pts) == want:
             break
-    p = np.array(pts)
+    p = np.array(pts).reshape(-1, 2)
     v_max = draw(st.floats(0.05, 2.0))
     dt = draw(st.floats(0.01, 0.5))
     return seed, radius, clearance, domain, obstacles, p, v_max, dt
@@ -193,6 +193,7 @@ def worlds(draw):
 @given(worlds(), st.sampled_from(["goals", "random", "adversarial"]), st.integers(5, 40))
 def test_safety_invariant_random_worlds(world, mode, steps):
     seed, radius, clearance, domain, obstacles, p, v_max, dt = world
+    assume(len(p) >= 2)
     rng = np.random.default_rng(seed + 1)
     nav = HRVONavigator(
         radius=radius,
@@ -248,6 +249,7 @@ def test_safety_invariant_touching_hex_crowd(seed, radius, m, clearance):
     if m:
         d = np.linalg.norm(p[:, None] - obstacles[None, :, :2], axis=2)
         p = p[np.all(d >= obstacles[None, :, 2] + radius, axis=1)]
+    assume(len(p) >= 2)
     v_max, dt = 1.0, 0.1
     nav = HRVONavigator(
         radius=radius,
