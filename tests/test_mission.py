@@ -141,3 +141,16 @@ def test_variance_threshold_stops_and_strategy2_runs():
 def test_bad_seed():
     with pytest.raises(ConfigError, match="seed"):
         swarmcov.run(_short("scenario1"), seed=-1)
+
+
+def test_cut_off_pocket_does_not_block_the_threshold():
+    # Scenario 2's obstacle (0.85, 0.8, 0.15) seals off the top-right corner for robots of radius
+    # 0.02 with clearance 0.01: that pocket can never be measured, so it must not count.
+    config = apply_overrides(load_scenario("scenario3"), ["iterations=40", "robots=9"])
+    result = swarmcov.run(config, seed=0)
+    world = result.world
+    pocket = world.flat_index(np.array([[0.97, 0.97]]))[0]
+    assert world.reachable(0.02, 0.01).ravel()[pocket]  # reachable cell, but cut off
+    assert result.summary()["reached_variance_threshold"] is True
+    assert result.metrics["max_variance"][-1] < 0.5
+    assert result.posterior_variance.ravel()[pocket] > 0.5

@@ -12,8 +12,8 @@ Each iteration ``j``:
 5. **Navigation**: HRVO steps until the strategy's termination rule or the timeout.
 
 The mission stops after ``mission.iterations`` iterations, or right after the measurement of an
-iteration whose maximum posterior variance over reachable free space is below
-``mission.var_threshold``.
+iteration whose maximum posterior variance over the swarm's reachable free space (the reachable
+cells of the components the robots start in) is below ``mission.var_threshold``.
 """
 
 from __future__ import annotations
@@ -88,10 +88,14 @@ def run(
     phi = SensoryField(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
     phi_grid = phi(world.centres).reshape(world.shape)
     free = world.free
-    reachable = world.reachable(r, c)
-    reach_free = reachable & free
     planner = GridPlanner(world, r, c)
     components = planner.labels
+    # The swarm's reachable space: reachable cells of the components the robots start in. A
+    # pocket cut off by obstacles counts as unreachable (it can be neither explored nor
+    # exploited, and its prior variance would otherwise block the variance threshold forever).
+    start_components = planner.components_of(positions)
+    reachable = world.reachable(r, c) & np.isin(components, start_components[start_components > 0])
+    reach_free = reachable & free
     estimator = make_estimator(
         config.estimation.method,
         kernel=config.estimation.kernel,
