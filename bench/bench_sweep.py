@@ -12,6 +12,7 @@ Three timings of the same runs (scenario3, the given iterations and robots, seed
 
 Overhead per run = (sweep with 1 worker - plain) / runs: submission, transfer of the files to
 the client, the results table and the bookkeeping. Speed-up = time with 1 worker / with 2.
+Each timing is the best of ``--repeat`` (default 2), in a new directory each time.
 """
 
 from __future__ import annotations
@@ -22,6 +23,10 @@ import os
 import tempfile
 import time
 from pathlib import Path
+
+# Dask's nanny starts workers with one BLAS/OpenMP thread; the plain baseline runs the same way.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def _sweep_text(runs: int, iterations: int, robots: int) -> str:
@@ -55,7 +60,7 @@ def _plain(sweep, workdir: Path) -> float:
     return time.perf_counter() - t0
 
 
-def _on_cluster(sweep, workers: int, workdir: Path, iterations: int, robots: int):
+def _on_cluster(sweep, workers: int, workdir: Path, iterations: int, robots: int, repeat: int):
     from distributed import Client, LocalCluster
 
     from swarmcov.sweep import run_sweep
@@ -74,11 +79,13 @@ def _on_cluster(sweep, workers: int, workdir: Path, iterations: int, robots: int
     try:
         client.run(_warm, iterations, robots)
         startup = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        outcome = run_sweep(sweep, workdir, scheduler=cluster.scheduler_address)
-        elapsed = time.perf_counter() - t1
-        if outcome.ok != sweep.size:
-            raise RuntimeError(f"{outcome.failed} runs failed: {outcome.errors}")
+        elapsed = float("inf")
+        for k in range(repeat):
+            t1 = time.perf_counter()
+            outcome = run_sweep(sweep, workdir / str(k), scheduler=cluster.scheduler_address)
+            elapsed = min(elapsed, time.perf_counter() - t1)
+            if outcome.ok != sweep.size or outcome.skipped:
+                raise RuntimeError(f"{outcome.failed} runs failed: {outcome.errors}")
     finally:
         client.close()
         cluster.close()
@@ -90,6 +97,7 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=16)
     p.add_argument("--iterations", type=int, default=4)
     p.add_argument("--robots", type=int, default=6)
+    p.add_argument("--repeat", type=int, default=2)
     args = p.parse_args()
 
     from swarmcov.sweep import parse_sweep
@@ -98,9 +106,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         _warm(args.iterations, args.robots)
-        t_plain = _plain(sweep, root / "plain")
-        s1, t1 = _on_cluster(sweep, 1, root / "w1", args.iterations, args.robots)
-        s2, t2 = _on_cluster(sweep, 2, root / "w2", args.iterations, args.robots)
+        t_plain = min(_plain(sweep, root / f"plain{k}") for k in range(args.repeat))
+        s1, t1 = _on_cluster(sweep, 1, root / "w1", args.iterations, args.robots, args.repeat)
+        s2, t2 = _on_cluster(sweep, 2, root / "w2", args.iterations, args.robots, args.repeat)
 
     n = sweep.size
     print(
