@@ -394,6 +394,24 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     return out, fell_back
 
 
+@njit(cache=_CACHE)
+def csr_from_knn(idx):
+    """CSR ``(indptr (n+1,), indices)`` from a k-nearest query ``idx`` ``(n, k)`` of the
+    points themselves (missing neighbours are ``n``; each point's own index is dropped)."""
+    n, kk = idx.shape
+    indptr = np.zeros(n + 1, np.int64)
+    indices = np.empty(n * kk, np.int64)
+    c = 0
+    for i in range(n):
+        for q in range(kk):
+            j = idx[i, q]
+            if j < n and j != i:
+                indices[c] = j
+                c += 1
+        indptr[i + 1] = c
+    return indptr, indices[:c]
+
+
 @njit(cache=_CACHE, error_model="numpy")
 def _pair_contact(qx, qy, ex, ey, c0):
     """Largest ``s`` in [0, 1] with ``|q + s' e|^2 - thr^2 >= 0`` for all ``s' <= s``.

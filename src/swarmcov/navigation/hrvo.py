@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ConfigError
-from ._kernels import cone_sides, hrvo_apex, hrvo_select
+from ._kernels import cone_sides, csr_from_knn, hrvo_apex, hrvo_select
 from .safety import safe_velocities, safety_margin
 
 __all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
@@ -190,9 +190,7 @@ class HRVONavigator:
             return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
         if self.max_neighbors is not None and self.max_neighbors < n - 1:
             _, idx = tree.query(p, k=self.max_neighbors + 1, distance_upper_bound=dist)
-            keep = (idx < n) & (idx != np.arange(n)[:, None])
-            counts = keep.sum(axis=1)
-            indices = idx[keep]
+            return csr_from_knn(idx)
         elif math.isinf(dist):
             full = np.broadcast_to(np.arange(n), (n, n))
             keep = ~np.eye(n, dtype=bool)
