@@ -31,7 +31,7 @@ from .errors import ConfigError
 from .estimation import make_estimator
 from .field import SensoryField
 from .navigation import make_navigator
-from .planning import GridPlanner, advance, current_targets
+from .planning import GridPlanner, PaddedRoutes, advance, current_targets
 from .record import METRIC_COLUMNS, Result
 from .world import World, check_positions, pack_positions
 
@@ -205,6 +205,7 @@ def run(
             for k, (x, y) in enumerate(route):
                 route_rows.append((it, i, k, float(x), float(y)))
         route_index = np.zeros(n, dtype=int)
+        padded = PaddedRoutes(routes)
         t_plan = time.perf_counter() - t0
 
         # ---------------------------------------------------------- 5. navigation
@@ -214,7 +215,7 @@ def run(
         arrived = dist < nc.delta
         along: list[np.ndarray] = []
         for step in range(1, steps + 1):
-            targets = current_targets(routes, route_index)
+            targets = current_targets(padded, route_index)
             preferred = -nc.k_prop * (positions - targets)
             speed = np.linalg.norm(preferred, axis=1, keepdims=True)
             preferred = np.where(
@@ -233,7 +234,7 @@ def run(
                 collision_steps += 1
             if mc.measure_every_steps and step % mc.measure_every_steps == 0:
                 along.append(positions)
-            route_index = advance(positions, routes, route_index, nc.delta, world.obstacles, margin)
+            route_index = advance(positions, padded, route_index, nc.delta, world.obstacles, margin)
             arrived = np.linalg.norm(positions - goals, axis=1) < nc.delta
             if mc.strategy == 1 and arrived.all():
                 break

@@ -42,6 +42,7 @@ from .world import World
 
 __all__ = [
     "GridPlanner",
+    "PaddedRoutes",
     "advance",
     "current_targets",
     "line_of_sight",
@@ -511,21 +512,34 @@ class GridPlanner:
 
 
 # --------------------------------------------------------------------------- route following
-def _pad_routes(routes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    lengths = np.array([len(r) for r in routes], dtype=int)
-    if np.any(lengths < 1):
-        raise ValueError("routes: every route needs at least one waypoint (its goal)")
-    n = len(routes)
-    kmax = int(lengths.max()) if n else 1
-    pad = np.zeros((n, kmax, 2))
-    for k, r in enumerate(routes):
-        rr = np.asarray(r, dtype=float).reshape(-1, 2)
-        pad[k, : len(rr)] = rr
-        pad[k, len(rr) :] = rr[-1]
-    return pad, lengths
+class PaddedRoutes:
+    """Routes stacked into one array for fast per-step lookups: ``waypoints (n, kmax, 2)``, each
+    route padded with its last waypoint, and ``lengths (n,)``. Build it once per iteration."""
+
+    def __init__(self, routes: Sequence[np.ndarray]) -> None:
+        lengths = np.array([len(r) for r in routes], dtype=int)
+        if np.any(lengths < 1):
+            raise ValueError("routes: every route needs at least one waypoint (its goal)")
+        n = len(routes)
+        kmax = int(lengths.max()) if n else 1
+        pad = np.zeros((n, kmax, 2))
+        for k, r in enumerate(routes):
+            rr = np.asarray(r, dtype=float).reshape(-1, 2)
+            pad[k, : len(rr)] = rr
+            pad[k, len(rr) :] = rr[-1]
+        self.waypoints = pad
+        self.lengths = lengths
+
+    def __len__(self) -> int:
+        return len(self.lengths)
 
 
-def current_targets(routes: Sequence[np.ndarray], index: np.ndarray) -> np.ndarray:
+def _pad_routes(routes: Sequence[np.ndarray] | PaddedRoutes) -> tuple[np.ndarray, np.ndarray]:
+    padded = routes if isinstance(routes, PaddedRoutes) else PaddedRoutes(routes)
+    return padded.waypoints, padded.lengths
+
+
+def current_targets(routes: Sequence[np.ndarray] | PaddedRoutes, index: np.ndarray) -> np.ndarray:
     """The current waypoint of every robot, ``routes[k][index[k]]``, ``(n, 2)``."""
     pad, lengths = _pad_routes(routes)
     idx = np.asarray(index, dtype=int).reshape(len(routes))
@@ -536,7 +550,7 @@ def current_targets(routes: Sequence[np.ndarray], index: np.ndarray) -> np.ndarr
 
 def advance(
     positions: np.ndarray,
-    routes: Sequence[np.ndarray],
+    routes: Sequence[np.ndarray] | PaddedRoutes,
     index: np.ndarray,
     delta: float,
     obstacles: np.ndarray,
