@@ -81,3 +81,10 @@ def test_unknown_scenario():
         load_scenario("nope")
     with pytest.raises(ConfigError, match="does not exist"):
         load_scenario("missing/file.toml")
+
+
+def test_override_of_field_noise_reaches_the_model():
+    c = apply_overrides(load_scenario("scenario1"), ["field.noise_variance=0.05"])
+    assert c.field.noise_variance == 0.05 and c.model_noise_variance == 0.05
+    c = apply_overrides(c, ["estimation.noise_variance=0.2"])
+    assert c.field.noise_variance == 0.05 and c.model_noise_variance == 0.2

@@ -364,8 +364,9 @@ class Config:
                 )
         return cls(**kwargs)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Nested plain data, fully resolved (no absent keys but those whose value is None)."""
+    def to_dict(self, *, resolved: bool = True) -> dict[str, Any]:
+        """Nested plain data. Keys whose value is None are left out; ``resolved`` fills in the
+        derived defaults (the model's noise variance), as written to a run's ``config.toml``."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for key in _SECTIONS:
             section = asdict(getattr(self, key))
@@ -377,7 +378,8 @@ class Config:
                     v = [list(r) if isinstance(r, tuple) else r for r in v]
                 clean[k] = v
             out[key] = clean
-        out["estimation"]["noise_variance"] = self.model_noise_variance
+        if resolved:
+            out["estimation"]["noise_variance"] = self.model_noise_variance
         return out
 
     def to_toml(self) -> str:
@@ -395,7 +397,7 @@ class Config:
                 f"{', '.join(_SECTIONS)}, or one of {', '.join(SHORT_KEYS)}"
             )
         section, key = parts
-        data = self.to_dict()
+        data = self.to_dict(resolved=False)
         data[section][key] = value
         if section == "robots" and key == "positions" and "start" not in data[section]:
             data[section]["start"] = "positions"

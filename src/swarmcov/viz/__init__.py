@@ -10,12 +10,30 @@ See ``docs/figures.md``.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+from typing import Any
 
-from ._snapshot import snapshot
-from .animation import AnimationInfo, animate_run
-from .figures import FIGURE3, FORMATS, plot_run
-from .rundata import RunData, load_run
+#: File formats of ``swarmcov plot``.
+FORMATS = ("png", "svg", "pdf")
+
+# Submodules import matplotlib; load them on first use so the CLI starts fast.
+_LAZY = {
+    "snapshot": "._snapshot",
+    "animate_run": ".animation",
+    "AnimationInfo": ".animation",
+    "plot_run": ".figures",
+    "FIGURE3": ".figures",
+    "RunData": ".rundata",
+    "load_run": ".rundata",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "snapshot",
@@ -31,6 +49,8 @@ __all__ = [
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    from .figures import plot_run
+
     paths = plot_run(args.run_dir, args.out, iteration=args.iteration, fmt=args.format)
     if not args.quiet:
         print(f"{len(paths)} figures -> {paths[0].parent}")
@@ -49,6 +69,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
             bar = tqdm(total=total, unit="frame", file=sys.stderr, dynamic_ncols=True, leave=False)
         bar.update(done - bar.n)
+
+    from .animation import animate_run
 
     try:
         info = animate_run(

@@ -18,6 +18,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from ..errors import ConfigError
+from . import FORMATS
 from .rundata import RunData, load_run
 
 __all__ = [
@@ -42,7 +43,6 @@ __all__ = [
 
 FIGSIZE = (6.4, 5.4)  # inches
 DPI = 100
-FORMATS = ("png", "svg", "pdf")
 FIELD_CMAP = "viridis"
 EXPLORE_COLOUR = "tab:orange"
 EXPLOIT_COLOUR = "tab:blue"
