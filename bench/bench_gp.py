@@ -7,9 +7,12 @@ the 2500 cell centres of the unit-square grid (spacing 0.02):
 - scikit-learn: ``GaussianProcessRegressor`` refitted on all data, ``predict(return_std=True)``.
 
 Run ``python bench/bench_gp.py`` (``--sizes 400 1600`` to choose M, ``--repeats`` for the number
-of timed repeats; the median is reported; ``--cells N`` also streams N measurements through
-the cells estimator). Prints a table to stdout. Both sides use the same
-BLAS; set ``OPENBLAS_NUM_THREADS`` to compare thread counts.
+of timed repeats; ``--cells N`` also streams N measurements through the cells estimator).
+Repeats alternate ours and scikit-learn, so that both see the same machine load; the table
+reports the median time of each side and the ratio of the medians, and the target line (50x at
+M = 1600, results equal to 1e-8) uses that ratio. BLAS runs on one thread for both sides
+(``threadpoolctl``; ``--threads`` to change it): on a shared 2-core machine a second BLAS thread
+on these small solves mostly adds contention.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import time
 import numpy as np
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF
-from threadpoolctl import threadpool_info
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from swarmcov.estimation import CellGaussianProcess, GaussianProcess
 from swarmcov.world import World
@@ -29,6 +32,9 @@ from swarmcov.world import World
 SCALE = 0.04
 NOISE = 0.01
 NEW = 16
+TARGET_M = 1600
+TARGET_SPEEDUP = 50.0
+TARGET_TOL = 1e-8
 
 
 def field(x: np.ndarray) -> np.ndarray:
@@ -53,16 +59,14 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
     base.add(x_old, y_old)
     base.attach_grid(grid)
 
-    ours_t = []
-    for _ in range(repeats):
+    def ours() -> tuple[float, np.ndarray, np.ndarray]:
         gp = copy.deepcopy(base)
         t0 = time.perf_counter()
         gp.add(x_new, y_new)
         mean, var = gp.grid_mean_variance()
-        ours_t.append(time.perf_counter() - t0)
+        return time.perf_counter() - t0, mean, var
 
-    ref_t = []
-    for _ in range(repeats):
+    def sklearn() -> tuple[float, np.ndarray, np.ndarray]:
         t0 = time.perf_counter()
         ref = GaussianProcessRegressor(
             kernel=RBF(length_scale=np.sqrt(SCALE / 2.0)),
@@ -71,7 +75,15 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
             normalize_y=False,
         ).fit(x_all, y_all)
         ref_mean, ref_std = ref.predict(grid, return_std=True)
-        ref_t.append(time.perf_counter() - t0)
+        return time.perf_counter() - t0, ref_mean, ref_std**2
+
+    ours()  # warm-up: first-touch allocations
+    ours_t, ref_t = [], []
+    for _ in range(repeats):
+        t, mean, var = ours()
+        ours_t.append(t)
+        t, ref_mean, ref_var = sklearn()
+        ref_t.append(t)
 
     ours_ms = 1e3 * float(np.median(ours_t))
     ref_ms = 1e3 * float(np.median(ref_t))
@@ -80,8 +92,9 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
         "ours_ms": ours_ms,
         "sklearn_ms": ref_ms,
         "speedup": ref_ms / ours_ms,
+        "best_speedup": min(ref_t) / min(ours_t),
         "max_abs_diff_mean": float(np.max(np.abs(mean - ref_mean))),
-        "max_abs_diff_var": float(np.max(np.abs(var - ref_std**2))),
+        "max_abs_diff_var": float(np.max(np.abs(var - ref_var))),
     }
 
 
@@ -121,7 +134,8 @@ def stream_cells(total: int, seed: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[400, 1600, 6400])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--threads", type=int, default=1, help="BLAS threads for both sides")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--cells",
@@ -131,22 +145,42 @@ def main(argv: list[str] | None = None) -> int:
         help="also stream N measurements through the cells estimator",
     )
     args = parser.parse_args(argv)
+    with threadpool_limits(limits=args.threads, user_api="blas"):
+        met = run_table(args.sizes, args.repeats, args.seed)
+        if args.cells:
+            stream_cells(args.cells, args.seed)
+    return 0 if met in (True, None) else 1
+
+
+def run_table(sizes: list[int], repeats: int, seed: int) -> bool | None:
     threads = ", ".join(f"{i['internal_api']}={i['num_threads']}" for i in threadpool_info())
-    print(f"# add {NEW} to M, mean+variance on {len(World().centres)} cells; threads {threads}")
-    print(f"# median of {args.repeats} repeats; variance diff against sklearn's std**2")
-    cols = ["M", "ours_ms", "sklearn_ms", "speedup", "max_abs_diff_mean", "max_abs_diff_var"]
-    print(" ".join(f"{c:>17}" for c in cols))
-    for m in args.sizes:
-        row = measure(m, args.repeats, args.seed)
+    print(f"# add {NEW} to M, mean+variance on {len(World().centres)} cells")
+    print(f"# BLAS threads (ours and scikit-learn alike): {threads}")
+    print(f"# {repeats} repeats alternating the two sides; median times, ratio of the medians")
+    print("# (best = ratio of the fastest runs); variance diff against sklearn's std**2")
+    cols = ["M", "ours_ms", "sklearn_ms", "speedup", "best", "max_diff_mean", "max_diff_var"]
+    print(" ".join(f"{c:>13}" for c in cols))
+    met: bool | None = None
+    for m in sizes:
+        row = measure(m, repeats, seed)
         print(
-            f"{row['M']:>17d} {row['ours_ms']:>17.1f} {row['sklearn_ms']:>17.1f} "
-            f"{row['speedup']:>17.1f} {row['max_abs_diff_mean']:>17.2e} "
-            f"{row['max_abs_diff_var']:>17.2e}",
+            f"{row['M']:>13d} {row['ours_ms']:>13.2f} {row['sklearn_ms']:>13.1f} "
+            f"{row['speedup']:>13.1f} {row['best_speedup']:>13.1f} "
+            f"{row['max_abs_diff_mean']:>13.2e} {row['max_abs_diff_var']:>13.2e}",
             flush=True,
         )
-    if args.cells:
-        stream_cells(args.cells, args.seed)
-    return 0
+        if m == TARGET_M:
+            met = (
+                row["speedup"] >= TARGET_SPEEDUP
+                and row["max_abs_diff_mean"] <= TARGET_TOL
+                and row["max_abs_diff_var"] <= TARGET_TOL
+            )
+            print(
+                f"# target 1 (M={TARGET_M}: >= {TARGET_SPEEDUP:.0f}x, equal to {TARGET_TOL:g}): "
+                f"{row['speedup']:.1f}x -> {'target met' if met else 'not met'}",
+                flush=True,
+            )
+    return met
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from swarmcov.errors import ConfigError
 from swarmcov.estimation import (
     ESTIMATORS,
     KERNELS,
+    AutoGaussianProcess,
     CellGaussianProcess,
     Estimator,
     GaussianProcess,
@@ -430,3 +431,69 @@ def test_singular_update_raises_and_keeps_state():
     after = gp.predict(QUERY)
     np.testing.assert_array_equal(after[0], before[0])
     np.testing.assert_array_equal(after[1], before[1])
+
+
+# ------------------------------------------------------------ agreement across estimators
+@pytest.mark.parametrize("kind", KERNELS)
+def test_all_estimators_agree_on_grid_point_data(kind):
+    """On measurements at grid points snapping is the identity: every estimator is the exact GP."""
+    world = World(spacing=0.05)
+    rng = np.random.default_rng(31)
+    ests = {name: make_estimator(name, kernel=kind, scale=SCALE, noise_variance=NOISE)
+            for name in sorted(ESTIMATORS)}  # fmt: skip
+    for est in ests.values():
+        est.attach_grid(world.centres)
+    for _ in range(12):
+        x = world.centres[rng.integers(0, len(world.centres), 16)]
+        y = field(x) + rng.normal(0.0, np.sqrt(NOISE), len(x))
+        for est in ests.values():
+            est.add(x, y)
+    ref_grid = ests["exact"].grid_mean_variance()
+    ref_query = ests["exact"].predict(QUERY)
+    for name, est in ests.items():
+        assert est.n_points == 12 * 16, name
+        for got, ref in zip(est.grid_mean_variance() + est.predict(QUERY),
+                            ref_grid + ref_query, strict=True):  # fmt: skip
+            np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8, err_msg=name)
+
+
+def test_auto_is_exact_then_cells():
+    world = World(spacing=0.1)
+    q = len(world.centres)
+    rng = np.random.default_rng(37)
+    auto = make_estimator("auto", kernel="gaussian", scale=SCALE, noise_variance=NOISE)
+    assert auto.switch_at is None and auto.method == "exact"
+    auto.attach_grid(world.centres)
+    assert auto.switch_at == q
+    exact, cells = GaussianProcess(), CellGaussianProcess()
+    exact.attach_grid(world.centres)
+    cells.attach_grid(world.centres)
+    methods = []
+    while auto.n_points <= q:
+        x = rng.random((16, 2))
+        y = field(x)
+        auto.add(x, y)
+        exact.add(x, y)
+        cells.add(x, y)
+        methods.append(auto.method)
+        ref = exact if auto.method == "exact" else cells
+        for got, want in zip(auto.predict(QUERY), ref.predict(QUERY), strict=True):
+            np.testing.assert_array_equal(got, want)
+        for got, want in zip(auto.grid_mean_variance(), ref.grid_mean_variance(), strict=True):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-10)
+    assert methods == ["exact"] * (q // 16) + ["cells"]
+    assert auto.n_points == cells.n_points > q
+    with pytest.raises(RuntimeError, match="cannot change"):
+        auto.attach_grid(world.centres)
+
+
+def test_auto_without_grid_stays_exact():
+    auto = AutoGaussianProcess(switch_at=4)
+    auto.add(QUERY[:10], field(QUERY[:10]))
+    assert auto.method == "exact" and auto.n_points == 10
+
+
+@pytest.mark.parametrize("switch_at", [-1, 2.5, True, "ten"])
+def test_auto_rejects_bad_switch_point(switch_at):
+    with pytest.raises(ConfigError, match="switch_at"):
+        AutoGaussianProcess(switch_at=switch_at)

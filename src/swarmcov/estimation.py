@@ -13,14 +13,16 @@ Estimators follow the :class:`Estimator` protocol and are registered by name in
 
 - ``"exact"`` (:class:`GaussianProcess`): exact GP regression on every measurement. The Cholesky
   factor of ``K + s^2 I`` is extended by a block update when measurements arrive, never refitted.
+  With the grid attached (``attach_grid``) its posterior there is kept up to date: with
+  ``V = L^{-1} K(X, grid)`` stored, ``m_new`` new measurements cost ``O(m_new * m * q)`` rather
+  than ``O(m^2 q)``; memory and cost grow with the number of measurements ``m``.
 - ``"cells"`` (:class:`CellGaussianProcess`): measurements are snapped to the nearest point of the
-  attached grid and kept as per-cell sufficient statistics, so the linear system is bounded by
-  the number of distinct visited cells whatever the number of measurements. Its posterior is
-  exactly that of the exact GP on the snapped measurements.
-
-Both keep the posterior on a fixed grid (``attach_grid``) up to date incrementally: with
-``V = L^{-1} K(X, grid)`` stored, ``m_new`` new measurements cost ``O(m_new * m * q)`` for the grid
-rather than ``O(m^2 q)``.
+  attached grid, and the posterior on the ``q`` grid points is kept as a Gaussian (mean and
+  covariance) updated by exact Kalman steps: ``O(k q^2)`` per add of measurements at ``k``
+  distinct points, ``q^2`` floats of memory, whatever the number of measurements. Its
+  posterior is exactly that of the exact GP on the snapped measurements.
+- ``"auto"`` (:class:`AutoGaussianProcess`): ``"exact"`` while the measurements are no more
+  than the grid points, ``"cells"`` from then on.
 
 Shapes: points ``(m, 2)``, values ``(m,)``, predictions ``(q,)``.
 """
@@ -32,7 +34,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
-from scipy.linalg.blas import dsyrk
+from scipy.linalg.blas import dsyrk, dtrsm
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
@@ -40,6 +42,7 @@ from .errors import ConfigError
 
 __all__ = [
     "ESTIMATORS",
+    "AutoGaussianProcess",
     "KERNELS",
     "CellGaussianProcess",
     "Estimator",
@@ -236,8 +239,10 @@ class _Factor:
             assert self.grid is not None
             kg = self.k(x, self.grid)
             if m:
-                kg -= b @ self._v.view
-            v2 = solve_triangular(l22, kg, lower=True, check_finite=False)
+                kg -= b @ self._v.view  # the one O(n m q) product: all else is O(n q) or O(m^2 n)
+            # V_new = L22^{-1} kg as V_new^T = kg^T L22^{-T}: a right-side solve on (q, n), which
+            # runs faster than the left-side solve on (n, q) with many short columns
+            v2 = dtrsm(1.0, l22, kg.T, side=1, lower=1, trans_a=1).T
         # commit (nothing above modified state, so a failure leaves the factor intact)
         self.blocks.append((m, m + n, np.ascontiguousarray(b), l22))
         self._merge_tail()
@@ -595,10 +600,113 @@ class CellGaussianProcess:
         return self._mu.copy(), np.maximum(var, 0.0, out=var)
 
 
+# ------------------------------------------------------------------------- automatic
+class AutoGaussianProcess:
+    """The exact GP while the data are few, the cells estimator once they outnumber the grid.
+
+    Until the number of measurements exceeds ``switch_at`` (default: the number of points of
+    the attached grid), results are those of :class:`GaussianProcess` on the raw measurements;
+    from the add that crosses it on, they are those of :class:`CellGaussianProcess` (the exact
+    GP on the measurements snapped to the grid), and the exact estimator is dropped. The cells
+    estimator is fed from the first measurement, so the switch itself costs nothing; until then
+    each add costs both estimators'. Beyond the switch point the exact GP's memory (``m q``
+    floats for the grid posterior, ``m^2 / 2`` for the factor) would exceed the cells estimator's
+    fixed ``q^2``, and its cost per add keeps growing with ``m`` while the cells one does not.
+
+    The switch changes the model from raw to snapped positions: the posterior moves by the
+    effect of moving each measurement to its cell centre (at most half a cell), which
+    ``bench/bench_gp_scale.py`` reports. Without an attached grid the estimator stays exact.
+    """
+
+    def __init__(
+        self,
+        kernel: str = "gaussian",
+        scale: float = 0.04,
+        noise_variance: float = 0.01,
+        switch_at: int | None = None,
+    ) -> None:
+        self._exact: GaussianProcess | None = GaussianProcess(kernel, scale, noise_variance)
+        self._cells = CellGaussianProcess(kernel, scale, noise_variance)
+        self.kernel, self.scale = self._cells.kernel, self._cells.scale
+        self.noise_variance = self._cells.noise_variance
+        if switch_at is not None and (
+            isinstance(switch_at, bool) or not isinstance(switch_at, (int, np.integer))
+        ):
+            raise ConfigError(f"estimation: switch_at must be an integer, got {switch_at!r}")
+        if switch_at is not None and switch_at < 0:
+            raise ConfigError(f"estimation: switch_at must be >= 0, got {switch_at!r}")
+        self._switch_at = switch_at
+        self._grid_attached = False
+
+    def __repr__(self) -> str:
+        return (
+            f"AutoGaussianProcess(kernel={self.kernel!r}, scale={self.scale!r}, "
+            f"noise_variance={self.noise_variance!r}, n_points={self.n_points}, "
+            f"method={self.method!r})"
+        )
+
+    @property
+    def method(self) -> str:
+        """``"exact"`` or ``"cells"``: the estimator whose results are returned."""
+        return "exact" if self._exact is not None else "cells"
+
+    @property
+    def switch_at(self) -> int | None:
+        """Number of measurements beyond which the cells estimator is used."""
+        if self._switch_at is not None:
+            return int(self._switch_at)
+        return len(self._cells.counts_) if self._grid_attached else None
+
+    @property
+    def n_points(self) -> int:
+        """Number of measurements added."""
+        return self._exact.n_points if self._exact is not None else self._cells.n_points
+
+    @property
+    def active(self) -> GaussianProcess | CellGaussianProcess:
+        """The estimator whose results are returned."""
+        return self._exact if self._exact is not None else self._cells
+
+    def attach_grid(self, grid: np.ndarray) -> None:
+        """As :meth:`CellGaussianProcess.attach_grid` (only before the first measurement)."""
+        if self.n_points:
+            raise RuntimeError("estimation: the auto estimator's grid cannot change after add()")
+        self._cells.attach_grid(grid)
+        if self._exact is not None:
+            self._exact.attach_grid(grid)
+        self._grid_attached = True
+
+    def add(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Add measurements ``values`` ``(m,)`` at ``points`` ``(m, 2)``; may switch to cells."""
+        pts = _as_points(points)
+        vals = _as_values(values, pts.shape[0])
+        if self._exact is None:
+            self._cells.add(pts, vals)
+            return
+        limit = self.switch_at
+        if not self._grid_attached or limit is None:
+            self._exact.add(pts, vals)
+            return
+        self._cells.add(pts, vals)
+        if self._exact.n_points + pts.shape[0] > limit:
+            self._exact = None
+        else:
+            self._exact.add(pts, vals)
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``."""
+        return self.active.predict(points)
+
+    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and variance ``(q,)`` on the attached grid."""
+        return self.active.grid_mean_variance()
+
+
 # ------------------------------------------------------------------------- registry
 ESTIMATORS: dict[str, Callable[..., Estimator]] = {
     "exact": GaussianProcess,
     "cells": CellGaussianProcess,
+    "auto": AutoGaussianProcess,
 }
 """Estimators by name; each takes ``kernel``, ``scale`` and ``noise_variance`` keywords."""
 
