@@ -148,6 +148,35 @@ def test_goes_around_obstacle():
     assert d.min() >= 2.5 - TOL
 
 
+def test_time_horizon_drives_straight_to_a_goal_in_front_of_an_obstacle():
+    """The goal lies between the robot and an obstacle, inside the obstacle's cone: the paper's
+    unbounded VO only gets there by zig-zag detours; a truncated VO drives straight up to it."""
+    steps = {}
+    for horizon in (None, 0.5):
+        spec = NavigationSpec(
+            starts=[[0.0, 0.0]],
+            goals=[[1.7, 0.0]],
+            radius=0.2,
+            clearance=0.05,
+            v_pref=1.0,
+            v_max=1.0,
+            dt=0.05,
+            goal_radius=0.02,
+            max_steps=400,
+            obstacles=[[3.0, 0.0, 1.0]],
+            preferred="proportional",
+            k_prop=3.0,
+            time_horizon_obstacles=horizon,
+        )
+        res = simulate(spec)
+        assert res.all_arrived
+        assert res.min_obstacle_clearance >= -TOL
+        steps[horizon] = res.steps
+        if horizon is not None:
+            assert np.max(np.abs(res.positions[:, 0, 1])) < 1e-9  # straight line
+    assert steps[0.5] < steps[None]
+
+
 @pytest.mark.parametrize("robots", [8, 16, 32])
 def test_circle_small_all_arrive_without_overlap(robots):
     res = simulate(circle_spec(robots=robots, circle_radius=30.0))

@@ -39,6 +39,8 @@ _STEP_TOL = 1e-12
 # with rounding noise in the normal component is not mistaken for approach (the distance may
 # dip by at most _CONTACT_SLACK / 2 relative).
 _CONTACT_SLACK = 1e-20
+# A candidate on a truncated cone's cap (collision exactly at the horizon) counts as free.
+_HORIZON_TOL = 1e-9
 # Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
 # no "nnan"/"ninf": infinities mark "no collision" and "nothing found yet".
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -86,13 +88,24 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def _valid(cx, cy, e1, e2, k, apex, s1, s2):
+def _valid(cx, cy, e1, e2, k, apex, s1, s2, cen, rad, hor):
+    """True when ``(cx, cy)`` lies in no region but ``e1``, ``e2``. A region with a finite
+    time horizon ``hor`` only counts collisions within it (truncated cone)."""
     for j in range(k):
         if j == e1 or j == e2:
             continue
         px = cx - apex[j, 0]
         py = cy - apex[j, 1]
         if _det(s2[j, 0], s2[j, 1], px, py) < 0.0 and _det(s1[j, 0], s1[j, 1], px, py) > 0.0:
+            if hor[j] < np.inf:
+                ux = cen[j, 0]
+                uy = cen[j, 1]
+                wu = px * ux + py * uy
+                cc = ux * ux + uy * uy - rad[j] * rad[j]
+                disc = wu * wu - (px * px + py * py) * cc
+                if wu > 0.0 and cc > 0.0 and disc >= 0.0:
+                    if cc >= hor[j] * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(disc)):
+                        continue
             return False
     return True
 
@@ -132,7 +145,9 @@ def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples):
+def hrvo_select(
+    p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o
+):
     """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21).
 
     ``pad`` is added to every combined radius (and wall gap): it must exceed the safety
@@ -154,6 +169,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
     cen = np.empty((cap, 2))
     rad = np.empty(cap)
     kind = np.empty(cap, np.int64)
+    hor = np.empty(cap)
     out = np.empty((n, 2))
     fell_back = np.zeros(n, np.bool_)
     r_rr = 2.0 * r + 2.0 * c + pad
@@ -198,6 +214,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                     s2[k, 1] = a2y
                     rad[k] = r_rr
                     kind[k] = CONE
+                    hor[k] = tau_r
                     made = True
             if not made:
                 apex[k, 0] = 0.5 * (vix + v[j, 0])
@@ -208,6 +225,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                 s2[k, 1] = ux / dist
                 rad[k] = 2.0 * r
                 kind[k] = DISC
+                hor[k] = np.inf
             k += 1
         # ---- static obstacles: VO with apex 0
         for o in range(m):
@@ -229,6 +247,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                     s2[k, 1] = a2y
                     rad[k] = big
                     kind[k] = CONE
+                    hor[k] = tau_o
                     made = True
             if not made:
                 s1[k, 0] = uy / dist
@@ -237,6 +256,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                 s2[k, 1] = ux / dist
                 rad[k] = r + obs[o, 2]
                 kind[k] = DISC
+                hor[k] = np.inf
             k += 1
         # ---- domain walls: forbid v . n_out > max(gap, 0) / dt
         if has_dom:
@@ -261,6 +281,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                 cen[k, 1] = ny
                 rad[k] = gap
                 kind[k] = WALL
+                hor[k] = np.inf
                 k += 1
         # ---- candidates (eq. 18-19), nearest valid one to v_des
         vdx = pref[i, 0]
@@ -273,7 +294,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
         best = np.inf
         bx = 0.0
         by = 0.0
-        if _valid(vdx, vdy, -1, -1, k, apex, s1, s2):
+        if _valid(vdx, vdy, -1, -1, k, apex, s1, s2, cen, rad, hor):
             best = 0.0
             bx = vdx
             by = vdy
@@ -300,11 +321,34 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                         if (
                             dd < best
                             and cx * cx + cy * cy <= vmax2
-                            and _valid(cx, cy, j, j, k, apex, s1, s2)
+                            and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor)
                         ):
                             best = dd
                             bx = cx
                             by = cy
+            # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
+            for j in range(k):
+                if hor[j] == np.inf:
+                    continue
+                qx = apex[j, 0] + cen[j, 0] / hor[j]
+                qy = apex[j, 1] + cen[j, 1] / hor[j]
+                lx0 = vdx - qx
+                ly0 = vdy - qy
+                ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
+                if ln == 0.0:
+                    continue
+                rho = rad[j] / hor[j]
+                cx = qx + rho * lx0 / ln
+                cy = qy + rho * ly0 / ln
+                dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                if (
+                    dd < best
+                    and cx * cx + cy * cy <= vmax2
+                    and _valid(cx, cy, -1, -1, k, apex, s1, s2, cen, rad, hor)
+                ):
+                    best = dd
+                    bx = cx
+                    by = cy
             # sides against the speed circle
             for j in range(k):
                 ax = apex[j, 0]
@@ -328,7 +372,7 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                         cx = ax + t * sx
                         cy = ay + t * sy
                         dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                        if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2):
+                        if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor):
                             best = dd
                             bx = cx
                             by = cy
@@ -369,7 +413,9 @@ def hrvo_select(p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax,
                     pcx[ib] = cx
                     pcy[ib] = cy
                 for ib in range(lo2, 2 * k):
-                    if pd[ib] < best and _valid(pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2):
+                    if pd[ib] < best and _valid(
+                        pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2, cen, rad, hor
+                    ):
                         best = pd[ib]
                         bx = pcx[ib]
                         by = pcy[ib]

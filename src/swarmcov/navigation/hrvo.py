@@ -126,6 +126,12 @@ class HRVONavigator:
         Weight of ``1 / tc`` in the fallback penalty (eq. 20).
     samples:
         Number of sampled velocities of the fallback.
+    time_horizon, time_horizon_obstacles:
+        Only collisions with robots / obstacles within this time count (truncated cones);
+        ``None`` (the paper's reading, eq. 11: any ``t > 0``) counts every future collision.
+        With ``None`` a goal lying in front of an obstacle or a parked robot (inside its
+        cone) is only reached by detours; a finite horizon lets robots drive up to it. The
+        circle benchmark runs best with ``None`` (it is tuned for it).
     """
 
     def __init__(
@@ -141,6 +147,8 @@ class HRVONavigator:
         max_neighbors: int | None = None,
         w: float = 1.0,
         samples: int = 128,
+        time_horizon: float | None = None,
+        time_horizon_obstacles: float | None = None,
     ) -> None:
         self.radius = _positive("radius", radius)
         self.clearance = _positive("clearance", clearance, allow_zero=True)
@@ -177,6 +185,14 @@ class HRVONavigator:
         if isinstance(samples, bool) or int(samples) != samples or samples < 1:
             raise ConfigError(f"samples: must be an integer >= 1, got {samples!r}")
         self.samples = int(samples)
+        self.time_horizon = (
+            None if time_horizon is None else _positive("time_horizon", time_horizon)
+        )
+        self.time_horizon_obstacles = (
+            None
+            if time_horizon_obstacles is None
+            else _positive("time_horizon_obstacles", time_horizon_obstacles)
+        )
         self._samples = fallback_samples(self.samples)
         self._dom_arr = np.zeros(4) if self.domain is None else np.array(self.domain)
         self.fallback_count_ = 0
@@ -241,6 +257,8 @@ class HRVONavigator:
             self.dt,
             self.w,
             self._samples,
+            math.inf if self.time_horizon is None else self.time_horizon,
+            math.inf if self.time_horizon_obstacles is None else self.time_horizon_obstacles,
         )
         self.fallback_count_ = int(np.count_nonzero(fell_back))
         chosen[~np.all(np.isfinite(chosen), axis=1)] = 0.0

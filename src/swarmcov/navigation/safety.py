@@ -68,7 +68,7 @@ def static_fractions(
         hi = np.array([domain[1], domain[3]])
         gap_lo = np.maximum(positions - lo - radius - margin, 0.0)
         gap_hi = np.maximum(hi - positions - radius - margin, 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lim = np.where(disp < 0.0, gap_lo / -disp, np.where(disp > 0.0, gap_hi / disp, np.inf))
         alpha = np.minimum(alpha, np.minimum(lim.min(axis=1), 1.0))
     return alpha

@@ -30,6 +30,8 @@ Every key is optional except ``robots.starts`` and ``robots.goals``; an unknown 
     preferred = "constant"              # or "proportional": -k_prop (p - goal), clipped
     k_prop = 3.0
     w = 1.0
+    time_horizon = 0.5                  # omit: every future collision counts (paper)
+    time_horizon_obstacles = 0.5        # omit: likewise for obstacles
 
     [world]
     domain = [0.0, 1.0, 0.0, 1.0]       # omit for unbounded
@@ -88,6 +90,8 @@ class NavigationSpec:
     preferred: str = "constant"
     k_prop: float = 3.0
     w: float = 1.0
+    time_horizon: float | None = None
+    time_horizon_obstacles: float | None = None
     name: str = "custom"
 
     def __post_init__(self) -> None:
@@ -169,6 +173,8 @@ class NavigationSpec:
             neighbor_distance=self.neighbor_distance,
             max_neighbors=self.max_neighbors,
             w=self.w,
+            time_horizon=self.time_horizon,
+            time_horizon_obstacles=self.time_horizon_obstacles,
         )
 
     def parameters(self) -> dict[str, Any]:
@@ -190,6 +196,8 @@ class NavigationSpec:
             "preferred": self.preferred,
             "k_prop": self.k_prop,
             "w": self.w,
+            "time_horizon": self.time_horizon,
+            "time_horizon_obstacles": self.time_horizon_obstacles,
         }
 
 
@@ -253,6 +261,8 @@ _TOML_KEYS = {
         "preferred",
         "k_prop",
         "w",
+        "time_horizon",
+        "time_horizon_obstacles",
     },
     "world": {"domain", "obstacles"},
 }
