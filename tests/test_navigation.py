@@ -233,6 +233,8 @@ def test_safety_invariant_random_worlds(world, mode, steps):
         domain=domain,
         neighbor_distance=rng.choice([None, 10 * radius]),
         max_neighbors=rng.choice([None, 3]),
+        time_horizon=rng.choice([None, 5 * dt]),
+        time_horizon_obstacles=rng.choice([None, 5 * dt]),
     )
     goals = rng.uniform(0, domain[1], p.shape)
     v = np.zeros_like(p)
