@@ -10,7 +10,9 @@ One call of :meth:`HRVONavigator.step` does, for all robots at once:
    a pair already closer than ``R`` gets the half-plane ``(v - (v_A + v_B)/2) . u > 0`` as in the
    reference library. Every obstacle (combined radius ``r + r_o + c``) is a VO with apex 0, never
    crowded out by the neighbour limit. Each domain wall forbids ``v . n_out > max(gap, 0) / dt``
-   (``gap`` = distance to the wall minus ``r + c``): the wall is not reached within one step;
+   (``gap`` = distance to the wall minus ``r + c``): the wall is not reached within one step.
+   Optional time horizons truncate the robot and obstacle cones (only collisions within the
+   horizon count); by default every future collision counts, as in the paper's eq. (11);
 3. choice (eq. 18-19): ``v_des`` if free, else the free candidate nearest to it among the
    projections of ``v_des`` on every side, the sides' intersections with the speed circle and
    with each other (the candidate set of the reference HRVO library);
