@@ -46,6 +46,17 @@ def field(x: np.ndarray) -> np.ndarray:
     return 20 * (bump(0.5, 0.8) + bump(0.2, 0.2) + bump(0.85, 0.3)) + 12 * bump(0.5, 0.6)
 
 
+def work_ratio(m: int, n: int, q: int) -> float:
+    """Multiply-adds of a refit + predict over those of our update, leading terms only.
+
+    scikit-learn: Cholesky of the ``(m + n)`` system and the triangular solve for the ``q``
+    query points; ours: the solve ``L^{-1} K(X, new)`` and the product ``B V`` for the grid.
+    The speed-up cannot much exceed this unless the two run at different flop rates.
+    """
+    big = m + n
+    return (big**3 / 3 + big**2 * q / 2) / (n * m * m / 2 + n * m * q)
+
+
 def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     grid = World().centres
@@ -93,6 +104,7 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
         "sklearn_ms": ref_ms,
         "speedup": ref_ms / ours_ms,
         "best_speedup": min(ref_t) / min(ours_t),
+        "work_ratio": work_ratio(m, NEW, len(grid)),
         "max_abs_diff_mean": float(np.max(np.abs(mean - ref_mean))),
         "max_abs_diff_var": float(np.max(np.abs(var - ref_var))),
     }
@@ -101,8 +113,8 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
 def stream_cells(total: int, seed: int) -> None:
     """Print per-iteration cost of the cells estimator over a stream of ``total`` measurements.
 
-    Measurements arrive 16 at a time, uniformly over the unit square (every cell is soon
-    visited, the worst case for its system size); each add is followed by the grid posterior.
+    Measurements arrive 16 at a time, uniformly over the unit square; each add is followed by
+    the grid posterior. (``bench/bench_gp_scale.py`` is the full benchmark of this estimator.)
     """
     rng = np.random.default_rng(seed)
     grid = World().centres
@@ -110,7 +122,7 @@ def stream_cells(total: int, seed: int) -> None:
     est.attach_grid(grid)
     report = max(NEW, total // 5 // NEW * NEW)
     print(f"# cells estimator, {NEW} measurements per add, grid posterior after each add")
-    cols = ["measurements", "cells", "rows", "median_ms", "max_ms", "total_s"]
+    cols = ["measurements", "cells", "median_ms", "max_ms", "total_s"]
     print(" ".join(f"{c:>13}" for c in cols))
     times: list[float] = []
     start = time.perf_counter()
@@ -124,7 +136,7 @@ def stream_cells(total: int, seed: int) -> None:
         if est.n_points % report == 0 or est.n_points >= total:
             ms = 1e3 * np.asarray(times)
             print(
-                f"{est.n_points:>13d} {est.n_cells:>13d} {est.n_rows:>13d} "
+                f"{est.n_points:>13d} {est.n_cells:>13d} "
                 f"{np.median(ms):>13.1f} {ms.max():>13.1f} {time.perf_counter() - start:>13.1f}",
                 flush=True,
             )
@@ -158,14 +170,16 @@ def run_table(sizes: list[int], repeats: int, seed: int) -> bool | None:
     print(f"# BLAS threads (ours and scikit-learn alike): {threads}")
     print(f"# {repeats} repeats alternating the two sides; median times, ratio of the medians")
     print("# (best = ratio of the fastest runs); variance diff against sklearn's std**2")
-    cols = ["M", "ours_ms", "sklearn_ms", "speedup", "best", "max_diff_mean", "max_diff_var"]
+    print("# work = ratio of the multiply-adds (sklearn / ours), the speed-up at equal flop rates")
+    cols = ["M", "ours_ms", "sklearn_ms", "speedup", "best", "work", "max_diff_mean",
+            "max_diff_var"]  # fmt: skip
     print(" ".join(f"{c:>13}" for c in cols))
     met: bool | None = None
     for m in sizes:
         row = measure(m, repeats, seed)
         print(
             f"{row['M']:>13d} {row['ours_ms']:>13.2f} {row['sklearn_ms']:>13.1f} "
-            f"{row['speedup']:>13.1f} {row['best_speedup']:>13.1f} "
+            f"{row['speedup']:>13.1f} {row['best_speedup']:>13.1f} {row['work_ratio']:>13.1f} "
             f"{row['max_abs_diff_mean']:>13.2e} {row['max_abs_diff_var']:>13.2e}",
             flush=True,
         )

@@ -37,7 +37,7 @@ from swarmcov.world import World
 SCALE = 0.04
 NOISE = 0.01
 MARKS = (1_000, 10_000, 50_000, 100_000)
-WINDOW = 25  # iterations timed around each mark
+WINDOW = 25  # iterations timed up to each mark (fewer when the mark comes sooner)
 GROWTH_LIMIT = 1.5  # "does not grow": time per iteration at the last mark <= 1.5x the first
 MEMORY_LIMIT = 2 * 1024**3
 VARIANCE_TOL = 1e-6
@@ -95,9 +95,11 @@ def stream(total: int, robots: int, step: float, check: int, seed: int):
             kept_y.append(y)
             if est.n_points + robots > check:
                 snapshot = (est.n_points, *est.grid_mean_variance())
-        if pending and est.n_points > pending[0] - WINDOW * robots:
+        # time the (up to) WINDOW iterations that end at the mark
+        span = max(1, min(WINDOW, pending[0] // robots)) if pending else 0
+        if pending and est.n_points > pending[0] - span * robots:
             window.append(dt)
-            if len(window) == WINDOW:
+            if len(window) == span:
                 ms = 1e3 * np.asarray(window)
                 rows.append((pending.pop(0), float(np.median(ms)), float(ms.max()), est.n_cells))
                 window = []
@@ -141,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
     rss = peak_rss()
     print(f"# {est.n_points} measurements on {est.n_cells} cells in {wall:.1f} s; slowest "
           f"iteration {1e3 * slowest:.1f} ms")  # fmt: skip
-    print(f"# per-iteration estimation time (add + grid posterior), {WINDOW} iterations per mark")
+    print(f"# per-iteration estimation time (add + grid posterior), <= {WINDOW} iterations "
+          "up to each mark")  # fmt: skip
     print(f"{'measurements':>13} {'median_ms':>10} {'max_ms':>10} {'cells':>7}")
     for m, med, mx, cells in rows:
         print(f"{m:>13d} {med:>10.2f} {mx:>10.2f} {cells:>7d}")
