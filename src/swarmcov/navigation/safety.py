@@ -43,7 +43,7 @@ def _ray_fraction(q: np.ndarray, e: np.ndarray, thr: np.ndarray) -> np.ndarray:
     a = np.einsum("...k,...k->...", e, e)
     disc = b * b - a * c0
     hit = (b < 0.0) & (a > 0.0) & (disc > 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         s = np.where(hit, c0 / (-b + np.sqrt(np.where(hit, disc, 0.0))), 1.0)
     return np.clip(s, 0.0, 1.0)
 
