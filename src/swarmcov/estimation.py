@@ -513,7 +513,9 @@ class CellGaussianProcess:
         self._grid = g.copy()
         self._grid.setflags(write=False)
         self._tree = cKDTree(self._grid)
-        self._sigma = np.asfortranarray(_kernel(self.kernel, self.scale, g, g))
+        # the prior covariance is symmetric: its transpose is the Fortran-ordered array that
+        # the in-place symmetric update needs, without a copy of q^2 floats
+        self._sigma = _kernel(self.kernel, self.scale, g, g).T
         self._mu = np.zeros(q)
         self._rows = np.arange(q, dtype=np.intp)[:, None]
         self._counts = np.zeros(q, dtype=np.int64)
@@ -552,7 +554,8 @@ class CellGaussianProcess:
         r = solve_triangular(ls, total / count - self._mu[cells], lower=True, check_finite=False)
         # commit: nothing above modified state, so a failure leaves the posterior intact
         self._mu += ht.T @ r
-        dsyrk(-1.0, ht.T, beta=1.0, c=self._sigma, lower=1, overwrite_c=1)
+        out = dsyrk(-1.0, ht.T, beta=1.0, c=self._sigma, lower=1, overwrite_c=1)
+        assert out is self._sigma or np.shares_memory(out, self._sigma)
         np.add.at(self._counts, cells, count)
         np.add.at(self._sums, cells, total)
         self._n += pts.shape[0]
