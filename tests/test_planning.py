@@ -524,3 +524,22 @@ class TestAdvance:
     def test_index_out_of_range_is_an_error(self) -> None:
         with pytest.raises(ValueError, match="index"):
             advance(np.zeros((1, 2)), [np.zeros((1, 2))], np.array([1]), 0.01, self.OBS, MARGIN)
+
+
+@pytest.mark.parametrize("budget", [1, 3 * 8 * 30 * 30, 10**9])
+def test_geodesic_cache_modes_agree_with_dijkstra(monkeypatch, budget):
+    """Dense cache, bounded row cache with eviction, and no room at all give the same rows."""
+    import swarmcov.planning as planning_module
+
+    monkeypatch.setattr(planning_module, "_GEODESIC_CACHE_BYTES", budget)
+    world = World(spacing=1 / 30, obstacles=[[0.5, 0.5, 0.2], [0.2, 0.8, 0.1]])
+    planner = GridPlanner(world, 0.02, 0.01)
+    reach = np.flatnonzero(planner.reachable.ravel())
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        src = rng.choice(reach, size=7)
+        ref = csgraph.dijkstra(planner.graph, directed=True, indices=src)
+        np.testing.assert_array_equal(planner.geodesic(src), ref)
+        cols = rng.choice(world.nx * world.ny, size=11)
+        got = planner.geodesic_to_cells(src, cols)
+        assert got.shape == (7, 11) and np.all(np.isfinite(got))

@@ -332,12 +332,8 @@ def relocate_centroids(
     return new, moved
 
 
-# Candidates per call of the geodesic function: the first batch, doubling up to the cap.
-_FIRST_BATCH = 8
-_MAX_BATCH = 32
-_LANDMARKS_PER_BATCH = 4
-# Relative slack on the lower bounds, against rounding in the geodesic distances.
-_BOUND_RTOL = 1e-9
+# Entries of one (candidates x mass cells) distance block.
+_CHUNK_ENTRIES = 2_000_000
 
 
 def _geodesic_argmin(
@@ -350,48 +346,31 @@ def _geodesic_argmin(
 ) -> int:
     """Flat index of the candidate minimising ``J(q) = sum_c phi(c) d(q, c)^2``, geodesic ``d``.
 
-    Non-finite distances to mass cells count as Euclidean. Exact branch and bound: a lower
-    bound ``l(q, c) <= d(q, c)`` starts as the Euclidean distance and is raised, for every
-    evaluated candidate ``L``, by the triangle inequality ``d(q, c) >= d(L, c) - d(L, q)``;
-    candidates are evaluated in batches in increasing order of ``sum_c phi(c) l(q, c)^2`` until
-    no unevaluated candidate's bound is below the best value found. Ties: smaller ``anchor``,
-    then lower flat index.
+    Every candidate is evaluated (in chunks of bounded memory); the planner keeps its
+    shortest-path rows, so after the first iterations this is a gather and a matrix product.
+    Non-finite distances to mass cells count as Euclidean. Ties: smaller ``anchor``, then lower
+    flat index.
     """
     if mass_cells.size == 0:
         return int(cells[np.lexsort((cells, anchor))[0]])
     centres = world.centres
     w = phi[mass_cells]
-    n_mass = len(mass_cells)
-    targets = np.concatenate([mass_cells, cells])
-    euclid = np.linalg.norm(centres[cells][:, None, :] - centres[mass_cells][None], axis=2)
-    low = euclid.copy()
-    cost = np.full(len(cells), np.inf)
-    evaluated = np.zeros(len(cells), dtype=bool)
-    size, best = _FIRST_BATCH, np.inf
-    while True:
-        bound = (low**2) @ w
-        open_ = np.flatnonzero(~evaluated & (bound <= best * (1 + _BOUND_RTOL)))
-        if open_.size == 0:
-            break
-        pick = open_[np.lexsort((cells[open_], anchor[open_], bound[open_]))[:size]]
-        d = np.asarray(geodesic(cells[pick], targets), dtype=float)
-        if d.shape != (len(pick), len(targets)):
+    cost = np.empty(len(cells))
+    chunk = max(1, _CHUNK_ENTRIES // len(mass_cells))
+    for lo in range(0, len(cells), chunk):
+        src = cells[lo : lo + chunk]
+        d = np.asarray(geodesic(src, mass_cells), dtype=float)
+        if d.shape != (len(src), len(mass_cells)):
             raise ConfigError(
                 f"geodesic: must return shape (sources, targets) = "
-                f"({len(pick)}, {len(targets)}), got {d.shape}"
+                f"({len(src)}, {len(mass_cells)}), got {d.shape}"
             )
-        to_mass = np.where(np.isfinite(d[:, :n_mass]), d[:, :n_mass], euclid[pick])
-        cost[pick] = (to_mass**2) @ w
-        evaluated[pick] = True
-        best = min(best, float(cost[pick].min()))
-        low[pick] = to_mass
-        # The batch's cheapest candidates become landmarks (a few suffice: each costs K x S).
-        for r in np.argsort(cost[pick], kind="stable")[:_LANDMARKS_PER_BATCH]:
-            # Unconnected candidates (inf) get -inf: no bound from this landmark.
-            np.maximum(low, to_mass[r][None, :] - d[r, n_mass:][:, None], out=low)
-        size = min(2 * size, _MAX_BATCH)
-    seen = np.flatnonzero(evaluated)
-    return int(cells[seen[np.lexsort((cells[seen], anchor[seen], cost[seen]))[0]]])
+        bad = ~np.isfinite(d)
+        if bad.any():
+            euclid = np.linalg.norm(centres[src][:, None, :] - centres[mass_cells][None], axis=2)
+            d = np.where(bad, euclid, d)
+        cost[lo : lo + chunk] = (d * d) @ w
+    return int(cells[np.lexsort((cells, anchor, cost))[0]])
 
 
 # ---------------------------------------------------------------------- coverage cost

@@ -62,6 +62,8 @@ _SQRT2 = math.sqrt(2.0)
 # Upper bound on the distance-matrix entries held at once by :meth:`GridPlanner.geodesic_moment`
 # (32 MB of float64).
 _CHUNK_ENTRIES = 4_000_000
+# Shortest-path rows are fixed for a planner's lifetime; keep up to this many bytes of them.
+_GEODESIC_CACHE_BYTES = 256 * 2**20
 
 
 # --------------------------------------------------------------------------- line of sight
@@ -164,6 +166,9 @@ class GridPlanner:
         self._reach_tree = cKDTree(world.centres[self._reach_idx])
         self._comp_trees: dict[int, tuple[cKDTree, np.ndarray]] = {}
         self._comp_nearest: dict[int, np.ndarray] = {}
+        self._geodesic_rows: dict[int, np.ndarray] = {}
+        self._geodesic_dense: np.ndarray | None = None
+        self._geodesic_done = np.zeros(0, dtype=bool)
         g = self.graph
         self._adj_ptr = g.indptr.tolist()
         self._adj_idx = g.indices.tolist()
@@ -437,9 +442,43 @@ class GridPlanner:
         not reachable or lie in another component.
         """
         src = self._check_sources(sources)
+        n_cells = self.world.nx * self.world.ny
         if len(src) == 0:
-            return np.zeros((0, self.world.nx * self.world.ny))
-        return np.atleast_2d(csgraph.dijkstra(self.graph, directed=True, indices=src))
+            return np.zeros((0, n_cells))
+        return self._geodesic_block(src, None)
+
+    def _geodesic_block(self, src: np.ndarray, cols: np.ndarray | None) -> np.ndarray:
+        """Rows ``src`` (and columns ``cols``, or all) of the all-pairs distance matrix, computed
+        by Dijkstra on first use and kept: a dense matrix when it fits the cache budget, else
+        the most recent rows."""
+        n_cells = self.world.nx * self.world.ny
+        if n_cells * n_cells * 8 <= _GEODESIC_CACHE_BYTES:
+            if self._geodesic_dense is None:
+                self._geodesic_dense = np.empty((n_cells, n_cells))
+                self._geodesic_done = np.zeros(n_cells, dtype=bool)
+            missing = np.unique(src[~self._geodesic_done[src]])
+            if len(missing):
+                self._geodesic_dense[missing] = np.atleast_2d(
+                    csgraph.dijkstra(self.graph, directed=True, indices=missing)
+                )
+                self._geodesic_done[missing] = True
+            if cols is None:
+                return self._geodesic_dense[src]
+            return self._geodesic_dense[np.ix_(src, cols)]
+        cache = self._geodesic_rows
+        known = {int(k): cache[int(k)] for k in np.unique(src) if int(k) in cache}
+        missing = np.array(sorted(set(src.tolist()) - known.keys()), dtype=int)
+        if len(missing):
+            rows = np.atleast_2d(csgraph.dijkstra(self.graph, directed=True, indices=missing))
+            budget = max(1, _GEODESIC_CACHE_BYTES // (8 * n_cells))
+            for k, row in zip(missing.tolist(), rows, strict=True):
+                row.setflags(write=False)
+                known[k] = row
+                cache[k] = row
+                while len(cache) > budget:  # oldest first: deterministic
+                    del cache[next(iter(cache))]
+        block = np.stack([known[int(k)] for k in src])
+        return block if cols is None else block[:, cols]
 
     def geodesic_to_cells(self, sources: np.ndarray, cells: np.ndarray) -> np.ndarray:
         """Distances from each source cell to each target cell, ``(s, t)``, all finite.
@@ -457,14 +496,13 @@ class GridPlanner:
         out = np.empty((len(src), len(tgt)))
         if len(src) == 0 or len(tgt) == 0:
             return out
-        dist = self.geodesic(src)
         comp = self.labels.ravel()[src]
         centres = self.world.centres
         for v in np.unique(comp):
             rows = np.flatnonzero(comp == v)
             near = self._nearest_in_component(int(v))[tgt]
             extra = np.linalg.norm(centres[near] - centres[tgt], axis=1)
-            out[rows] = dist[rows][:, near] + extra[None, :]
+            out[rows] = self._geodesic_block(src[rows], near) + extra[None, :]
         return out
 
     def geodesic_moment(
