@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from swarmcov.errors import ConfigError
@@ -24,6 +25,7 @@ from swarmcov.navigation import (
     preferred_velocities,
     simulate,
 )
+from swarmcov.navigation._grid import build_grid, grid_neighbors, pairs_within
 
 # Allowed rounding below a hard constraint (positions are O(1)-O(100)).
 TOL = 1e-12
@@ -409,3 +411,91 @@ def test_bad_navigator_inputs_raise():
         nav.step(np.array([[np.nan, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)))
     with pytest.raises(ConfigError, match="robots"):
         load_navigation("circle", robots=0)
+
+
+# --------------------------------------------------------------------------- fast path
+def _separated_cloud(rng, n, side, radius):
+    """Up to ``n`` random points in ``[0, side]^2`` at least ``2 radius`` apart."""
+    p = rng.uniform(0, side, (n, 2))
+    keep = np.ones(len(p), dtype=bool)
+    for i in range(len(p)):
+        if keep[i]:
+            d = np.linalg.norm(p[i + 1 :] - p[i], axis=1)
+            keep[i + 1 :] &= d >= 2 * radius
+    return p[keep]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 200),
+    st.sampled_from([None, 0.3, 2.0, 50.0]),
+    st.sampled_from([None, 0, 1, 4, 10]),
+)
+def test_grid_neighbours_equal_kdtree(seed, n, dist, kmax):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, rng.uniform(0.5, 20.0), (n, 2))
+    if rng.random() < 0.2:
+        p[:, 1] = 0.0  # degenerate spread: all on a line
+    nav = HRVONavigator(radius=0.01, v_max=1.0, dt=0.1, neighbor_distance=dist, max_neighbors=kmax)
+    want_ptr, want_idx = nav._neighbors(cKDTree(p), p)
+    k = -1 if kmax is None or kmax >= n - 1 else kmax
+    got_ptr, got_idx = grid_neighbors(p, math.inf if dist is None else dist, k, 0.0)
+    if k == 0 or n < 2:
+        assert len(got_idx) == 0 and len(want_idx) == 0
+        return
+    np.testing.assert_array_equal(got_ptr, want_ptr)
+    np.testing.assert_array_equal(got_idx, want_idx)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 300), st.floats(0.05, 5.0))
+def test_grid_pairs_equal_kdtree(seed, n, reach):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, rng.uniform(1.0, 30.0), (n, 2))
+    grid = build_grid(p, rng.uniform(0.0, 2.0) * reach)
+    pi, pj = pairs_within(p, reach, *grid)
+    want = cKDTree(p).query_pairs(reach, output_type="ndarray")
+    want = want[np.lexsort((want[:, 1], want[:, 0]))] if len(want) else want.reshape(0, 2)
+    np.testing.assert_array_equal(np.column_stack([pi, pj]), want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 150),
+    st.sampled_from([None, 0.5, 3.0]),
+    st.sampled_from([None, 0, 3, 10]),
+    st.booleans(),
+    st.sampled_from([None, 0.5]),
+)
+def test_fused_step_equals_reference_stages(seed, n, dist, kmax, bounded, horizon):
+    """The one-call step computes exactly what cKDTree + HRVO + safety projection compute."""
+    rng = np.random.default_rng(seed)
+    radius, side = 0.1, rng.uniform(2.0, 12.0)
+    p = _separated_cloud(rng, n, side, radius)
+    obstacles = np.column_stack([rng.uniform(0, side, (2, 2)), [0.2, 0.3]])
+    if len(obstacles):
+        d = np.linalg.norm(p[:, None] - obstacles[None, :, :2], axis=2)
+        p = p[np.all(d >= obstacles[None, :, 2] + radius, axis=1)]
+    if bounded:
+        p = p[np.all((p >= radius) & (p <= side - radius), axis=1)]
+    nav = HRVONavigator(
+        radius=radius,
+        clearance=0.02,
+        v_max=1.0,
+        dt=0.2,
+        obstacles=obstacles,
+        domain=(0.0, side, 0.0, side) if bounded else None,
+        neighbor_distance=dist,
+        max_neighbors=kmax,
+        time_horizon=horizon,
+        time_horizon_obstacles=horizon,
+    )
+    v = rng.normal(size=p.shape)
+    pref = rng.normal(size=p.shape) * 2
+    fast = nav.step(p, v, pref)
+    fast_fallbacks = nav.fallback_count_
+    ref = nav.step_reference(p, v, pref)
+    np.testing.assert_array_equal(fast, ref)
+    assert fast_fallbacks == nav.fallback_count_

@@ -145,10 +145,332 @@ def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def build_regions(
+    i,
+    p,
+    v,
+    nbr,
+    nn,
+    obs,
+    dom,
+    has_dom,
+    r,
+    c,
+    pad,
+    dt,
+    tau_r,
+    tau_o,
+    apex,
+    s1,
+    s2,
+    cen,
+    rad,
+    kind,
+    hor,
+):
+    """Regions of robot ``i`` (neighbours ``nbr[:nn]``, obstacles, walls) written into the
+    buffers; returns their number ``k``."""
+    m = obs.shape[0]
+    r_rr = 2.0 * r + 2.0 * c + pad
+    k = 0
+    pix = p[i, 0]
+    piy = p[i, 1]
+    vix = v[i, 0]
+    viy = v[i, 1]
+    # ---- robot-robot: HRVO cones, or a half-plane inside the clearance band
+    for jj in range(nn):
+        j = nbr[jj]
+        ux = p[j, 0] - pix
+        uy = p[j, 1] - piy
+        dist = math.sqrt(ux * ux + uy * uy)
+        cen[k, 0] = ux
+        cen[k, 1] = uy
+        made = False
+        if dist > r_rr:
+            a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, r_rr)
+            if sin2 > _MIN_CONE_SIN:
+                ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, sin2)
+                apex[k, 0] = ax
+                apex[k, 1] = ay
+                s1[k, 0] = a1x
+                s1[k, 1] = a1y
+                s2[k, 0] = a2x
+                s2[k, 1] = a2y
+                rad[k] = r_rr
+                kind[k] = CONE
+                hor[k] = tau_r
+                made = True
+        if not made:
+            apex[k, 0] = 0.5 * (vix + v[j, 0])
+            apex[k, 1] = 0.5 * (viy + v[j, 1])
+            s1[k, 0] = uy / dist
+            s1[k, 1] = -ux / dist
+            s2[k, 0] = -uy / dist
+            s2[k, 1] = ux / dist
+            rad[k] = 2.0 * r
+            kind[k] = DISC
+            hor[k] = np.inf
+        k += 1
+    # ---- static obstacles: VO with apex 0
+    for o in range(m):
+        ux = obs[o, 0] - pix
+        uy = obs[o, 1] - piy
+        big = r + obs[o, 2] + c + pad
+        dist = math.sqrt(ux * ux + uy * uy)
+        cen[k, 0] = ux
+        cen[k, 1] = uy
+        apex[k, 0] = 0.0
+        apex[k, 1] = 0.0
+        made = False
+        if dist > big:
+            a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, big)
+            if sin2 > _MIN_CONE_SIN:
+                s1[k, 0] = a1x
+                s1[k, 1] = a1y
+                s2[k, 0] = a2x
+                s2[k, 1] = a2y
+                rad[k] = big
+                kind[k] = CONE
+                hor[k] = tau_o
+                made = True
+        if not made:
+            s1[k, 0] = uy / dist
+            s1[k, 1] = -ux / dist
+            s2[k, 0] = -uy / dist
+            s2[k, 1] = ux / dist
+            rad[k] = r + obs[o, 2]
+            kind[k] = DISC
+            hor[k] = np.inf
+        k += 1
+    # ---- domain walls: forbid v . n_out > max(gap, 0) / dt
+    if has_dom:
+        for wall in range(4):
+            if wall == 0:
+                nx, ny, gap = -1.0, 0.0, pix - dom[0]
+            elif wall == 1:
+                nx, ny, gap = 1.0, 0.0, dom[1] - pix
+            elif wall == 2:
+                nx, ny, gap = 0.0, -1.0, piy - dom[2]
+            else:
+                nx, ny, gap = 0.0, 1.0, dom[3] - piy
+            gap = gap - r - c - pad
+            b = max(gap, 0.0) / dt
+            apex[k, 0] = b * nx
+            apex[k, 1] = b * ny
+            s1[k, 0] = ny
+            s1[k, 1] = -nx
+            s2[k, 0] = -ny
+            s2[k, 1] = nx
+            cen[k, 0] = nx
+            cen[k, 1] = ny
+            rad[k] = gap
+            kind[k] = WALL
+            hor[k] = np.inf
+            k += 1
+    return k
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def choose_velocity(
+    pref_x, pref_y, k, apex, s1, s2, cen, rad, kind, hor, vmax, w, cand_x, cand_y, inv_tc, work
+):
+    """HRVO choice (eq. 18-19) with the penalty fallback (eq. 20-21) among ``k`` regions.
+
+    ``cand_x``, ``cand_y`` hold ``v_max`` times the fallback samples from index 1 on;
+    ``work`` is a ``(7, 2 * cap)`` scratch buffer. Returns ``(vx, vy, fell_back)``.
+    """
+    ns = cand_x.shape[0] - 1
+    vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
+    lx = work[0]
+    ly = work[1]
+    lax = work[2]
+    lay = work[3]
+    pd = work[4]
+    pcx = work[5]
+    pcy = work[6]
+    vdx = pref_x
+    vdy = pref_y
+    fell = False
+    # ---- candidates (eq. 18-19), nearest valid one to v_des
+    sp2 = vdx * vdx + vdy * vdy
+    if sp2 > vmax * vmax:
+        f = vmax / math.sqrt(sp2)
+        vdx *= f
+        vdy *= f
+    best = np.inf
+    bx = 0.0
+    by = 0.0
+    if _valid(vdx, vdy, -1, -1, k, apex, s1, s2, cen, rad, hor):
+        best = 0.0
+        bx = vdx
+        by = vdy
+    if best > 0.0:
+        # projections of v_des on each side
+        for j in range(k):
+            qx = vdx - apex[j, 0]
+            qy = vdy - apex[j, 1]
+            for side in range(2):
+                if side == 0:
+                    sx = s1[j, 0]
+                    sy = s1[j, 1]
+                    dot = qx * sx + qy * sy
+                    inner = _det(sx, sy, qx, qy) > 0.0
+                else:
+                    sx = s2[j, 0]
+                    sy = s2[j, 1]
+                    dot = qx * sx + qy * sy
+                    inner = _det(sx, sy, qx, qy) < 0.0
+                if dot > 0.0 and inner:
+                    cx = apex[j, 0] + dot * sx
+                    cy = apex[j, 1] + dot * sy
+                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                    if (
+                        dd < best
+                        and cx * cx + cy * cy <= vmax2
+                        and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor)
+                    ):
+                        best = dd
+                        bx = cx
+                        by = cy
+        # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
+        for j in range(k):
+            if hor[j] == np.inf:
+                continue
+            qx = apex[j, 0] + cen[j, 0] / hor[j]
+            qy = apex[j, 1] + cen[j, 1] / hor[j]
+            lx0 = vdx - qx
+            ly0 = vdy - qy
+            ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
+            if ln == 0.0:
+                continue
+            rho = rad[j] / hor[j]
+            cx = qx + rho * lx0 / ln
+            cy = qy + rho * ly0 / ln
+            dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+            if (
+                dd < best
+                and cx * cx + cy * cy <= vmax2
+                and _valid(cx, cy, -1, -1, k, apex, s1, s2, cen, rad, hor)
+            ):
+                best = dd
+                bx = cx
+                by = cy
+        # sides against the speed circle
+        for j in range(k):
+            ax = apex[j, 0]
+            ay = apex[j, 1]
+            for side in range(2):
+                if side == 0:
+                    sx = s1[j, 0]
+                    sy = s1[j, 1]
+                else:
+                    sx = s2[j, 0]
+                    sy = s2[j, 1]
+                dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
+                if dsc <= 0.0:
+                    continue
+                root = math.sqrt(dsc)
+                base = -(ax * sx + ay * sy)
+                for sign in range(2):
+                    t = base + root if sign == 0 else base - root
+                    if t < 0.0:
+                        continue
+                    cx = ax + t * sx
+                    cy = ay + t * sy
+                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                    if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor):
+                        best = dd
+                        bx = cx
+                        by = cy
+        # sides against each other: a branch-free (vectorisable) pass over the sides of
+        # later cones gives each intersection's distance to v_des (inf when the rays do
+        # not meet inside the speed disc); only those nearer than the best are validated
+        for j in range(k):
+            lx[2 * j] = s1[j, 0]
+            ly[2 * j] = s1[j, 1]
+            lx[2 * j + 1] = s2[j, 0]
+            ly[2 * j + 1] = s2[j, 1]
+            lax[2 * j] = apex[j, 0]
+            lay[2 * j] = apex[j, 1]
+            lax[2 * j + 1] = apex[j, 0]
+            lay[2 * j + 1] = apex[j, 1]
+        for ia in range(2 * k - 2):
+            ca = ia // 2
+            ax = lax[ia]
+            ay = lay[ia]
+            ex = lx[ia]
+            ey = ly[ia]
+            lo2 = 2 * ca + 2
+            for ib in range(lo2, 2 * k):
+                fx = lx[ib]
+                fy = ly[ib]
+                d = ex * fy - ey * fx
+                dax = lax[ib] - ax
+                day = lay[ib] - ay
+                sn = dax * fy - day * fx
+                tn = dax * ey - day * ex
+                ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
+                sv = sn / d if d != 0.0 else 0.0
+                cx = ax + sv * ex
+                cy = ay + sv * ey
+                ok = ok & (cx * cx + cy * cy <= vmax2)
+                dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
+                pd[ib] = dd if ok else np.inf
+                pcx[ib] = cx
+                pcy[ib] = cy
+            for ib in range(lo2, 2 * k):
+                if pd[ib] < best and _valid(
+                    pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2, cen, rad, hor
+                ):
+                    best = pd[ib]
+                    bx = pcx[ib]
+                    by = pcy[ib]
+    if best == np.inf:
+        # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
+        # velocities; standstill (bx, by = 0) if every one collides at once
+        fell = True
+        cand_x[0] = vdx
+        cand_y[0] = vdy
+        _inverse_collision_times(cand_x, cand_y, k, apex, cen, rad, kind, inv_tc)
+        bestp = np.inf
+        for q in range(ns + 1):
+            if inv_tc[q] == np.inf:
+                continue
+            pen = w * inv_tc[q] + math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2)
+            if pen < bestp:
+                bestp = pen
+                bx = cand_x[q]
+                by = cand_y[q]
+    return bx, by, fell
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def region_buffers(cap, samples, vmax):
+    """Scratch buffers of :func:`build_regions` and :func:`choose_velocity` for ``cap``
+    regions."""
+    apex = np.empty((cap, 2))
+    s1 = np.empty((cap, 2))
+    s2 = np.empty((cap, 2))
+    cen = np.empty((cap, 2))
+    rad = np.empty(cap)
+    kind = np.empty(cap, np.int64)
+    hor = np.empty(cap)
+    ns = samples.shape[0]
+    cand_x = np.empty(ns + 1)
+    cand_y = np.empty(ns + 1)
+    cand_x[1:] = vmax * samples[:, 0]
+    cand_y[1:] = vmax * samples[:, 1]
+    inv_tc = np.empty(ns + 1)
+    work = np.empty((7, 2 * cap))
+    return apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def hrvo_select(
     p, v, pref, indptr, indices, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o
 ):
-    """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21).
+    """New velocities ``(n, 2)`` by HRVO (eq. 18-19), with the penalty fallback (eq. 20-21),
+    for neighbour lists in CSR form ``(indptr, indices)``.
 
     ``pad`` is added to every combined radius (and wall gap): it must exceed the safety
     projection's margin, so that HRVO's grazing velocities are accepted by it.
@@ -163,280 +485,57 @@ def hrvo_select(
         if deg > maxdeg:
             maxdeg = deg
     cap = maxdeg + m + 4
-    apex = np.empty((cap, 2))
-    s1 = np.empty((cap, 2))
-    s2 = np.empty((cap, 2))
-    cen = np.empty((cap, 2))
-    rad = np.empty(cap)
-    kind = np.empty(cap, np.int64)
-    hor = np.empty(cap)
+    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work = region_buffers(
+        cap, samples, vmax
+    )
     out = np.empty((n, 2))
     fell_back = np.zeros(n, np.bool_)
-    r_rr = 2.0 * r + 2.0 * c + pad
-    ns = samples.shape[0]
-    cand_x = np.empty(ns + 1)
-    cand_y = np.empty(ns + 1)
-    cand_x[1:] = vmax * samples[:, 0]
-    cand_y[1:] = vmax * samples[:, 1]
-    inv_tc = np.empty(ns + 1)
-    lx = np.empty(2 * cap)
-    ly = np.empty(2 * cap)
-    lax = np.empty(2 * cap)
-    lay = np.empty(2 * cap)
-    pd = np.empty(2 * cap)
-    pcx = np.empty(2 * cap)
-    pcy = np.empty(2 * cap)
-    vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
     for i in range(n):
-        k = 0
-        pix = p[i, 0]
-        piy = p[i, 1]
-        vix = v[i, 0]
-        viy = v[i, 1]
-        # ---- robot-robot: HRVO cones, or a half-plane inside the clearance band
-        for jj in range(indptr[i], indptr[i + 1]):
-            j = indices[jj]
-            ux = p[j, 0] - pix
-            uy = p[j, 1] - piy
-            dist = math.sqrt(ux * ux + uy * uy)
-            cen[k, 0] = ux
-            cen[k, 1] = uy
-            made = False
-            if dist > r_rr:
-                a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, r_rr)
-                if sin2 > _MIN_CONE_SIN:
-                    ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, sin2)
-                    apex[k, 0] = ax
-                    apex[k, 1] = ay
-                    s1[k, 0] = a1x
-                    s1[k, 1] = a1y
-                    s2[k, 0] = a2x
-                    s2[k, 1] = a2y
-                    rad[k] = r_rr
-                    kind[k] = CONE
-                    hor[k] = tau_r
-                    made = True
-            if not made:
-                apex[k, 0] = 0.5 * (vix + v[j, 0])
-                apex[k, 1] = 0.5 * (viy + v[j, 1])
-                s1[k, 0] = uy / dist
-                s1[k, 1] = -ux / dist
-                s2[k, 0] = -uy / dist
-                s2[k, 1] = ux / dist
-                rad[k] = 2.0 * r
-                kind[k] = DISC
-                hor[k] = np.inf
-            k += 1
-        # ---- static obstacles: VO with apex 0
-        for o in range(m):
-            ux = obs[o, 0] - pix
-            uy = obs[o, 1] - piy
-            big = r + obs[o, 2] + c + pad
-            dist = math.sqrt(ux * ux + uy * uy)
-            cen[k, 0] = ux
-            cen[k, 1] = uy
-            apex[k, 0] = 0.0
-            apex[k, 1] = 0.0
-            made = False
-            if dist > big:
-                a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, big)
-                if sin2 > _MIN_CONE_SIN:
-                    s1[k, 0] = a1x
-                    s1[k, 1] = a1y
-                    s2[k, 0] = a2x
-                    s2[k, 1] = a2y
-                    rad[k] = big
-                    kind[k] = CONE
-                    hor[k] = tau_o
-                    made = True
-            if not made:
-                s1[k, 0] = uy / dist
-                s1[k, 1] = -ux / dist
-                s2[k, 0] = -uy / dist
-                s2[k, 1] = ux / dist
-                rad[k] = r + obs[o, 2]
-                kind[k] = DISC
-                hor[k] = np.inf
-            k += 1
-        # ---- domain walls: forbid v . n_out > max(gap, 0) / dt
-        if has_dom:
-            for wall in range(4):
-                if wall == 0:
-                    nx, ny, gap = -1.0, 0.0, pix - dom[0]
-                elif wall == 1:
-                    nx, ny, gap = 1.0, 0.0, dom[1] - pix
-                elif wall == 2:
-                    nx, ny, gap = 0.0, -1.0, piy - dom[2]
-                else:
-                    nx, ny, gap = 0.0, 1.0, dom[3] - piy
-                gap = gap - r - c - pad
-                b = max(gap, 0.0) / dt
-                apex[k, 0] = b * nx
-                apex[k, 1] = b * ny
-                s1[k, 0] = ny
-                s1[k, 1] = -nx
-                s2[k, 0] = -ny
-                s2[k, 1] = nx
-                cen[k, 0] = nx
-                cen[k, 1] = ny
-                rad[k] = gap
-                kind[k] = WALL
-                hor[k] = np.inf
-                k += 1
-        # ---- candidates (eq. 18-19), nearest valid one to v_des
-        vdx = pref[i, 0]
-        vdy = pref[i, 1]
-        sp2 = vdx * vdx + vdy * vdy
-        if sp2 > vmax * vmax:
-            f = vmax / math.sqrt(sp2)
-            vdx *= f
-            vdy *= f
-        best = np.inf
-        bx = 0.0
-        by = 0.0
-        if _valid(vdx, vdy, -1, -1, k, apex, s1, s2, cen, rad, hor):
-            best = 0.0
-            bx = vdx
-            by = vdy
-        if best > 0.0:
-            # projections of v_des on each side
-            for j in range(k):
-                qx = vdx - apex[j, 0]
-                qy = vdy - apex[j, 1]
-                for side in range(2):
-                    if side == 0:
-                        sx = s1[j, 0]
-                        sy = s1[j, 1]
-                        dot = qx * sx + qy * sy
-                        inner = _det(sx, sy, qx, qy) > 0.0
-                    else:
-                        sx = s2[j, 0]
-                        sy = s2[j, 1]
-                        dot = qx * sx + qy * sy
-                        inner = _det(sx, sy, qx, qy) < 0.0
-                    if dot > 0.0 and inner:
-                        cx = apex[j, 0] + dot * sx
-                        cy = apex[j, 1] + dot * sy
-                        dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                        if (
-                            dd < best
-                            and cx * cx + cy * cy <= vmax2
-                            and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor)
-                        ):
-                            best = dd
-                            bx = cx
-                            by = cy
-            # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
-            for j in range(k):
-                if hor[j] == np.inf:
-                    continue
-                qx = apex[j, 0] + cen[j, 0] / hor[j]
-                qy = apex[j, 1] + cen[j, 1] / hor[j]
-                lx0 = vdx - qx
-                ly0 = vdy - qy
-                ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
-                if ln == 0.0:
-                    continue
-                rho = rad[j] / hor[j]
-                cx = qx + rho * lx0 / ln
-                cy = qy + rho * ly0 / ln
-                dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                if (
-                    dd < best
-                    and cx * cx + cy * cy <= vmax2
-                    and _valid(cx, cy, -1, -1, k, apex, s1, s2, cen, rad, hor)
-                ):
-                    best = dd
-                    bx = cx
-                    by = cy
-            # sides against the speed circle
-            for j in range(k):
-                ax = apex[j, 0]
-                ay = apex[j, 1]
-                for side in range(2):
-                    if side == 0:
-                        sx = s1[j, 0]
-                        sy = s1[j, 1]
-                    else:
-                        sx = s2[j, 0]
-                        sy = s2[j, 1]
-                    dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
-                    if dsc <= 0.0:
-                        continue
-                    root = math.sqrt(dsc)
-                    base = -(ax * sx + ay * sy)
-                    for sign in range(2):
-                        t = base + root if sign == 0 else base - root
-                        if t < 0.0:
-                            continue
-                        cx = ax + t * sx
-                        cy = ay + t * sy
-                        dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                        if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor):
-                            best = dd
-                            bx = cx
-                            by = cy
-            # sides against each other: a branch-free (vectorisable) pass over the sides of
-            # later cones gives each intersection's distance to v_des (inf when the rays do
-            # not meet inside the speed disc); only those nearer than the best are validated
-            for j in range(k):
-                lx[2 * j] = s1[j, 0]
-                ly[2 * j] = s1[j, 1]
-                lx[2 * j + 1] = s2[j, 0]
-                ly[2 * j + 1] = s2[j, 1]
-                lax[2 * j] = apex[j, 0]
-                lay[2 * j] = apex[j, 1]
-                lax[2 * j + 1] = apex[j, 0]
-                lay[2 * j + 1] = apex[j, 1]
-            for ia in range(2 * k - 2):
-                ca = ia // 2
-                ax = lax[ia]
-                ay = lay[ia]
-                ex = lx[ia]
-                ey = ly[ia]
-                lo2 = 2 * ca + 2
-                for ib in range(lo2, 2 * k):
-                    fx = lx[ib]
-                    fy = ly[ib]
-                    d = ex * fy - ey * fx
-                    dax = lax[ib] - ax
-                    day = lay[ib] - ay
-                    sn = dax * fy - day * fx
-                    tn = dax * ey - day * ex
-                    ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
-                    sv = sn / d if d != 0.0 else 0.0
-                    cx = ax + sv * ex
-                    cy = ay + sv * ey
-                    ok = ok & (cx * cx + cy * cy <= vmax2)
-                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                    pd[ib] = dd if ok else np.inf
-                    pcx[ib] = cx
-                    pcy[ib] = cy
-                for ib in range(lo2, 2 * k):
-                    if pd[ib] < best and _valid(
-                        pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2, cen, rad, hor
-                    ):
-                        best = pd[ib]
-                        bx = pcx[ib]
-                        by = pcy[ib]
-        if best == np.inf:
-            # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
-            # velocities; standstill (bx, by = 0) if every one collides at once
-            fell_back[i] = True
-            cand_x[0] = vdx
-            cand_y[0] = vdy
-            _inverse_collision_times(cand_x, cand_y, k, apex, cen, rad, kind, inv_tc)
-            bestp = np.inf
-            for q in range(ns + 1):
-                if inv_tc[q] == np.inf:
-                    continue
-                pen = w * inv_tc[q] + math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2)
-                if pen < bestp:
-                    bestp = pen
-                    bx = cand_x[q]
-                    by = cand_y[q]
+        nbr = indices[indptr[i] : indptr[i + 1]]
+        k = build_regions(
+            i,
+            p,
+            v,
+            nbr,
+            nbr.shape[0],
+            obs,
+            dom,
+            has_dom,
+            r,
+            c,
+            pad,
+            dt,
+            tau_r,
+            tau_o,
+            apex,
+            s1,
+            s2,
+            cen,
+            rad,
+            kind,
+            hor,
+        )
+        bx, by, fell = choose_velocity(
+            pref[i, 0],
+            pref[i, 1],
+            k,
+            apex,
+            s1,
+            s2,
+            cen,
+            rad,
+            kind,
+            hor,
+            vmax,
+            w,
+            cand_x,
+            cand_y,
+            inv_tc,
+            work,
+        )
         out[i, 0] = bx
         out[i, 1] = by
+        fell_back[i] = fell
     return out, fell_back
 
 

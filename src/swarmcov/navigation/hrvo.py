@@ -35,7 +35,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import ConfigError
 from ._kernels import cone_sides, csr_from_knn, hrvo_apex, hrvo_select
-from .safety import safe_velocities, safety_margin
+from ._step import navigate_step
+from .safety import MARGIN_REL, MAX_SWEEPS, safe_velocities, safety_margin
 
 __all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
 
@@ -197,6 +198,12 @@ class HRVONavigator:
         )
         self._samples = fallback_samples(self.samples)
         self._dom_arr = np.zeros(4) if self.domain is None else np.array(self.domain)
+        self._tau_r = math.inf if self.time_horizon is None else self.time_horizon
+        self._tau_o = (
+            math.inf if self.time_horizon_obstacles is None else self.time_horizon_obstacles
+        )
+        self._dist = math.inf if self.neighbor_distance is None else self.neighbor_distance
+        self._kmax = -1 if self.max_neighbors is None else self.max_neighbors
         self.fallback_count_ = 0
 
     # ----------------------------------------------------------------- neighbours
@@ -217,7 +224,7 @@ class HRVONavigator:
         else:
             pairs = tree.query_pairs(dist, output_type="ndarray")
             both = np.concatenate([pairs, pairs[:, ::-1]]) if len(pairs) else pairs
-            order = np.argsort(both[:, 0], kind="stable") if len(both) else np.zeros(0, int)
+            order = np.lexsort((both[:, 1], both[:, 0])) if len(both) else np.zeros(0, int)
             both = both[order]
             counts = np.bincount(both[:, 0], minlength=n) if len(both) else np.zeros(n, int)
             indices = both[:, 1] if len(both) else np.zeros(0, int)
@@ -226,20 +233,55 @@ class HRVONavigator:
         return indptr, np.ascontiguousarray(indices, dtype=np.int64)
 
     # ----------------------------------------------------------------------- step
+    def _inputs(
+        self, positions: Any, velocities: Any, preferred: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p = _as_points("positions", positions)
+        n = len(p)
+        return p, _as_points("velocities", velocities, n), _as_points("preferred", preferred, n)
+
     def step(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
         """New velocities ``(n, 2)`` for robots at ``positions`` ``(n, 2)`` moving at
         ``velocities`` ``(n, 2)`` and wishing ``preferred`` ``(n, 2)``.
 
         If ``positions`` is a safe state, ``positions + dt * result`` is safe too and every
-        result speed is at most ``v_max``.
+        result speed is at most ``v_max``. One compiled call does the whole step (grid
+        neighbour search, HRVO, safety projection); it computes what :meth:`step_reference`
+        computes.
         """
-        p = _as_points("positions", positions)
-        n = len(p)
-        v = _as_points("velocities", velocities, n)
-        pref = _as_points("preferred", preferred, n)
+        p, v, pref = self._inputs(positions, velocities, preferred)
+        out = np.empty_like(p)
+        self.fallback_count_ = navigate_step(
+            p,
+            v,
+            pref,
+            self.obstacles,
+            self._dom_arr,
+            self.domain is not None,
+            self.radius,
+            self.clearance,
+            _PAD_MARGINS,
+            MARGIN_REL,
+            self.v_max,
+            self.dt,
+            self.w,
+            self._samples,
+            self._tau_r,
+            self._tau_o,
+            self._dist,
+            self._kmax,
+            MAX_SWEEPS,
+            out,
+        )
+        return out
+
+    def step_reference(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
+        """:meth:`step` by separate stages: ``cKDTree`` neighbour search, HRVO choice,
+        :func:`~swarmcov.navigation.safety.safe_velocities` (the tested reference)."""
+        p, v, pref = self._inputs(positions, velocities, preferred)
         v = _clip_speed(v, self.v_max)
         pref = _clip_speed(pref, self.v_max)
-        if n == 0:
+        if len(p) == 0:
             return np.zeros((0, 2))
         tree = cKDTree(p)
         indptr, indices = self._neighbors(tree, p)
@@ -259,8 +301,8 @@ class HRVONavigator:
             self.dt,
             self.w,
             self._samples,
-            math.inf if self.time_horizon is None else self.time_horizon,
-            math.inf if self.time_horizon_obstacles is None else self.time_horizon_obstacles,
+            self._tau_r,
+            self._tau_o,
         )
         self.fallback_count_ = int(np.count_nonzero(fell_back))
         chosen[~np.all(np.isfinite(chosen), axis=1)] = 0.0

@@ -20,10 +20,10 @@ from scipy.spatial import cKDTree
 
 from ._kernels import _CONTACT_SLACK, scale_pairs
 
-__all__ = ["MARGIN_REL", "safe_velocities", "safety_margin"]
+__all__ = ["MARGIN_REL", "MAX_SWEEPS", "safe_velocities", "safety_margin"]
 
 MARGIN_REL = 1e-9
-_MAX_SWEEPS = 64
+MAX_SWEEPS = 64
 
 
 def safety_margin(positions: np.ndarray, radius: float) -> float:
@@ -104,6 +104,7 @@ def safe_velocities(
             tree = cKDTree(p)
         pairs = tree.query_pairs(reach, output_type="ndarray")
         if len(pairs):
+            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # sweep in a fixed order
             scale_pairs(
                 p,
                 disp,
@@ -111,6 +112,6 @@ def safe_velocities(
                 np.ascontiguousarray(pairs[:, 0]),
                 np.ascontiguousarray(pairs[:, 1]),
                 2.0 * radius + margin,
-                _MAX_SWEEPS,
+                MAX_SWEEPS,
             )
     return v * alpha[:, None]
