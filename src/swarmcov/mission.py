@@ -53,7 +53,8 @@ def start_positions(config: Config, world: World) -> np.ndarray:
     if rc.start == "positions":
         pos = np.asarray(rc.positions, dtype=float).reshape(-1, 2)
     else:
-        pos = pack_positions(world, rc.count, rc.radius, rc.clearance, rc.center)
+        center = None if rc.center is None else np.asarray(rc.center, dtype=float)
+        pos = pack_positions(world, rc.count, rc.radius, rc.clearance, center)
     check_positions(world, pos, rc.radius)
     return pos
 
