@@ -57,6 +57,17 @@ seeds = 4
 robots = [2, 3]
 strategy = [1, 2]
 """
+# Long enough that an interrupt always lands part-way, even with warm caches.
+INTERRUPTIBLE = """
+scenario = "scenario3"
+seeds = 8
+[set]
+iterations = 10
+navigation.timeout = 2.0
+[grid]
+robots = [2, 3]
+strategy = [1, 2]
+"""
 WALL_FIELDS = {"wall_time_s"}  # the only summary field that differs between equal runs
 
 
@@ -369,7 +380,7 @@ def _until(predicate, timeout: float, what: str) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "killed"])
 def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, cluster, sig):
     lc, _ = cluster
-    path = _write(tmp_path, BIG)
+    path = _write(tmp_path, INTERRUPTIBLE)
     sweep = load_sweep(path)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "swarmcov.cli", "sweep", str(path), "--out", str(out),
