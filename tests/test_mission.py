@@ -20,8 +20,12 @@ def _short(name, *extra):
 
 
 @pytest.mark.parametrize("name", list_scenarios())
-def test_every_preset_runs_safely(name):
+def test_every_preset_runs_safely_and_reproducibly(name):
     result = swarmcov.run(_short(name), seed=1)
+    again = swarmcov.run(_short(name), seed=1)
+    np.testing.assert_array_equal(result.positions, again.positions)
+    np.testing.assert_array_equal(result.measurements, again.measurements)
+    np.testing.assert_array_equal(result.posterior_variance, again.posterior_variance)
     s = result.summary()
     assert 1 <= s["iterations"] <= 3
     assert s["collisions"] == 0
