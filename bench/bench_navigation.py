@@ -5,11 +5,12 @@ large N) going to the antipodal points, radius 1.5, preferred speed 1 (distance 
 step), maximum speed 2, dt 0.25, neighbour distance 15, at most 10 neighbours, arrival within
 1.5, step cap 4x the straight-line time. pyrvo (the C++ RVO2 library) uses time horizon 10.
 
-Timed: ``HRVONavigator.step`` (neighbour search, HRVO, safety projection) against
-``RVOSimulator.do_step`` (neighbour search, ORCA, integration); setting preferred velocities and
-reading positions is not timed for either. Reported: median step time (first step excluded),
-whether all arrived, the minimum clearance ``|p_i - p_j| - 2 r`` over the run (negative =
-overlap) and the number of steps.
+BLAS is pinned to one thread. Timed: ``HRVONavigator.step`` (neighbour search, HRVO, safety
+projection) against ``RVOSimulator.do_step`` (neighbour search, ORCA, integration); setting
+preferred velocities and reading positions is not timed for either. Reported: median step time
+(first step excluded), the fraction of robots arrived at the end, the minimum clearance
+``|p_i - p_j| - 2 r`` over the run (negative = overlap), the number of steps and our step time
+per ``N ln N`` (constant for ``N log N`` growth).
 
 Usage::
 
@@ -20,15 +21,20 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
 
 import numpy as np
 from scipy.spatial import cKDTree
+from threadpoolctl import threadpool_limits
 
 from swarmcov.navigation import circle_spec, preferred_velocities, simulate
 
 DEFAULT_SIZES = (8, 16, 32, 64, 128, 250)
 TIME_HORIZON = 10.0
+# Rounding allowed below zero clearance (positions are O(100)).
+CLEARANCE_TOL = 1e-9
 
 
 def run_pyrvo(spec):
@@ -67,9 +73,15 @@ def run_pyrvo(spec):
     return {
         "median_step_ms": float(np.median(step_s[1:]) * 1e3),
         "all_arrived": arrived,
+        "arrived_fraction": _arrived_fraction(spec, pos),
         "min_clearance": min_clear,
         "steps": steps,
     }
+
+
+def _arrived_fraction(spec, positions):
+    diff = positions - spec.goals
+    return float(np.mean(np.einsum("ij,ij->i", diff, diff) <= spec.goal_radius**2))
 
 
 def main(argv=None):
@@ -78,38 +90,84 @@ def main(argv=None):
     parser.add_argument("--no-pyrvo", action="store_true", help="time swarmcov only")
     args = parser.parse_args(argv)
     sizes = list(DEFAULT_SIZES) + [s for s in args.sizes if s not in DEFAULT_SIZES]
-    simulate(circle_spec(robots=4, circle_radius=10.0))  # compile the kernels first
+    with threadpool_limits(limits=1):  # one BLAS thread for both sides
+        rows = [_row(n, not args.no_pyrvo) for n in sizes]
     head = (
-        f"{'N':>5} | {'ours ms':>8} {'arrived':>7} {'min clr':>9} {'steps':>6} | "
-        f"{'pyrvo ms':>8} {'arrived':>7} {'min clr':>9} {'steps':>6} | {'ratio':>5} note"
+        f"{'N':>5} | {'ours ms':>8} {'pyrvo ms':>8} {'ratio':>5} | {'ours arr':>8} "
+        f"{'ours clr':>9} | {'pyrvo arr':>9} {'pyrvo clr':>9} | {'steps':>5} {'pyrvo st':>8} | "
+        f"{'us/(N lnN)':>10}"
     )
     print(head)
     print("-" * len(head))
-    for n in sizes:
-        spec = circle_spec(robots=n)
-        ours = simulate(spec)
-        row = (
-            f"{n:>5} | {ours.median_step_ms:>8.3f} {ours.all_arrived!s:>7} "
-            f"{ours.min_robot_clearance:>9.2g} {ours.steps:>6} | "
+    for r in rows:
+        print(
+            f"{r['n']:>5} | {r['ours_ms']:>8.3f} {_fmt(r['pyrvo_ms'], '8.3f')} "
+            f"{_fmt(r['ratio'], '5.2f')} | {r['ours_arrived']:>8.3f} {r['ours_clr']:>9.2g} | "
+            f"{_fmt(r['pyrvo_arrived'], '9.3f')} {_fmt(r['pyrvo_clr'], '9.2g')} | "
+            f"{r['steps']:>5} {_fmt(r['pyrvo_steps'], '8d')} | {r['per_nlogn_us']:>10.4f}"
         )
-        if args.no_pyrvo:
-            print(row)
-            continue
-        ref = run_pyrvo(spec)
+    print(
+        "arr = fraction arrived at the end (1.000: all); clr = min |p_i - p_j| - 2 r over the "
+        "run (negative: overlap); us/(N lnN) = ours per step in microseconds / (N ln N)"
+    )
+    for r in rows:
         notes = []
-        if ref["min_clearance"] < 0:
+        if r["pyrvo_clr"] is not None and r["pyrvo_clr"] < 0:
             notes.append("pyrvo overlaps")
-        if not ref["all_arrived"]:
-            notes.append("pyrvo deadlock/cap")
-        if not ours.all_arrived:
-            notes.append("ours deadlock/cap")
-        row += (
-            f"{ref['median_step_ms']:>8.3f} {ref['all_arrived']!s:>7} "
-            f"{ref['min_clearance']:>9.2g} {ref['steps']:>6} | "
-            f"{ours.median_step_ms / ref['median_step_ms']:>5.2f} {', '.join(notes)}"
+        if r["pyrvo_arrived"] is not None and r["pyrvo_arrived"] < 1:
+            notes.append("pyrvo deadlocks / hits the step cap")
+        if r["ours_arrived"] < 1:
+            notes.append("ours hits the step cap")
+        if notes:
+            print(f"N={r['n']}: {', '.join(notes)}")
+    target = next((r for r in rows if r["n"] == 250), None)
+    if target is not None and target["ratio"] is not None:
+        met = (
+            target["ratio"] <= 2.0
+            and target["ours_arrived"] == 1.0
+            and target["ours_clr"] >= -CLEARANCE_TOL
         )
-        print(row, flush=True)
+        print(
+            f"target N=250 <= 2x pyrvo: {'met' if met else 'not met'} "
+            f"(ratio {target['ratio']:.2f}, all arrived {target['ours_arrived'] == 1.0}, "
+            f"min clearance {target['ours_clr']:.2g})"
+        )
+
+
+def _fmt(x, spec):
+    width = int(spec.split(".")[0].rstrip("df"))
+    return f"{'-':>{width}}" if x is None else f"{x:>{spec}}"
+
+
+def _row(n, with_pyrvo):
+    spec = circle_spec(robots=n)
+    ours = simulate(spec)
+    row = {
+        "n": n,
+        "ours_ms": ours.median_step_ms,
+        "ours_arrived": _arrived_fraction(spec, ours.positions[-1]),
+        "ours_clr": ours.min_robot_clearance,
+        "steps": ours.steps,
+        "per_nlogn_us": ours.median_step_ms * 1e3 / (n * math.log(n)),
+        "pyrvo_ms": None,
+        "ratio": None,
+        "pyrvo_arrived": None,
+        "pyrvo_clr": None,
+        "pyrvo_steps": None,
+    }
+    if with_pyrvo:
+        ref = run_pyrvo(spec)
+        row.update(
+            pyrvo_ms=ref["median_step_ms"],
+            ratio=ours.median_step_ms / ref["median_step_ms"],
+            pyrvo_arrived=ref["arrived_fraction"],
+            pyrvo_clr=ref["min_clearance"],
+            pyrvo_steps=ref["steps"],
+        )
+    print(f"N={n} done", file=sys.stderr, flush=True)
+    return row
 
 
 if __name__ == "__main__":
+    simulate(circle_spec(robots=4, circle_radius=10.0))  # compile the kernels first
     main()

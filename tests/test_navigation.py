@@ -25,7 +25,7 @@ from swarmcov.navigation import (
     preferred_velocities,
     simulate,
 )
-from swarmcov.navigation._grid import build_grid, grid_neighbors, pairs_within
+from swarmcov.navigation._kernels import build_grid, grid_neighbors, pairs_within
 
 # Allowed rounding below a hard constraint (positions are O(1)-O(100)).
 TOL = 1e-12

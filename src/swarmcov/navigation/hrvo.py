@@ -34,8 +34,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import ConfigError
-from ._kernels import cone_sides, csr_from_knn, hrvo_apex, hrvo_select
-from ._step import navigate_step
+from ._kernels import cone_sides, csr_from_knn, hrvo_apex, hrvo_select, navigate_step
 from .safety import MARGIN_REL, MAX_SWEEPS, safe_velocities, safety_margin
 
 __all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
