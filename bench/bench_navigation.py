@@ -21,6 +21,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -88,10 +89,16 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="*", default=[], help="extra robot counts")
     parser.add_argument("--no-pyrvo", action="store_true", help="time swarmcov only")
+    parser.add_argument("--only", action="store_true", help="only the --sizes, not 8..250")
+    parser.add_argument(
+        "--max-steps", type=int, default=None,
+        help="cap the steps of every run (per-step time at large N; arrival is then partial)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
-    sizes = list(DEFAULT_SIZES) + [s for s in args.sizes if s not in DEFAULT_SIZES]
+    base = [] if args.only else list(DEFAULT_SIZES)
+    sizes = base + [s for s in args.sizes if s not in base]
     with threadpool_limits(limits=1):  # one BLAS thread for both sides
-        rows = [_row(n, not args.no_pyrvo) for n in sizes]
+        rows = [_row(n, not args.no_pyrvo, args.max_steps) for n in sizes]
     head = (
         f"{'N':>5} | {'ours ms':>8} {'pyrvo ms':>8} {'ratio':>5} | {'ours arr':>8} "
         f"{'ours clr':>9} | {'pyrvo arr':>9} {'pyrvo clr':>9} | {'steps':>5} {'pyrvo st':>8} | "
@@ -139,8 +146,10 @@ def _fmt(x, spec):
     return f"{'-':>{width}}" if x is None else f"{x:>{spec}}"
 
 
-def _row(n, with_pyrvo):
+def _row(n, with_pyrvo, max_steps=None):
     spec = circle_spec(robots=n)
+    if max_steps is not None:
+        spec = dataclasses.replace(spec, max_steps=max_steps)
     ours = simulate(spec)
     row = {
         "n": n,
@@ -164,7 +173,7 @@ def _row(n, with_pyrvo):
             pyrvo_clr=ref["min_clearance"],
             pyrvo_steps=ref["steps"],
         )
-    print(f"N={n} done", file=sys.stderr, flush=True)
+    print(f"N={n} done: {row}", file=sys.stderr, flush=True)
     return row
 
 
