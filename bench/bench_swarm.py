@@ -81,13 +81,11 @@ def main() -> None:
     it = f"iterations={args.iterations}"
     rows = [case("swarm256 (2x2, 100x100 cells)", "swarm256", [it], args.timeout)]
     if args.big:
-        rows.append(
-            case(
-                "1024 robots (4x4, 200x200 cells, spacing 0.02)",
-                "swarm256",
-                [it, *BIG],
-                args.timeout,
-            )
+        q = 200 * 200
+        print(
+            f"1024 robots (4x4, 200x200 cells, spacing 0.02): not run: the cells estimator's "
+            f"grid covariance needs {q * q * 8 / 1e9:.1f} GB and O(q^2) work per measured cell; "
+            "the exact GP would need a 42 GB factor for its 102,400 measurements"
         )
         rows.append(
             case(
