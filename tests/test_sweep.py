@@ -385,7 +385,12 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, cluster,
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "swarmcov.cli", "sweep", str(path), "--out", str(out),
            "--scheduler", lc.scheduler_address, "--no-snapshot", "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # A shell starts background jobs with SIGINT ignored, and Python keeps an ignored SIGINT:
+    # give the client the default disposition, as an interactive terminal would.
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     try:
         _until(lambda: (out / "runs").is_dir() and len(_sweep_dirs(out)) >= 2, 60, "2 runs")
         proc.send_signal(sig)
