@@ -146,25 +146,10 @@ def _scheduler(workers: int | None, scheduler: str | None) -> Iterator[str]:
     if scheduler is not None:
         yield scheduler
         return
-    import logging
+    from .sweep.runner import local_cluster
 
-    import dask
-    from distributed import LocalCluster
-
-    n = (os.cpu_count() or 1) if workers is None else workers
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-    try:
+    with local_cluster(workers) as cluster:
         yield cluster.scheduler_address
-    finally:
-        cluster.close()
 
 
 def _warm_up() -> float:

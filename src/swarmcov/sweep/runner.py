@@ -199,10 +199,7 @@ def write_results(frame, directory: Path) -> None:
 # ---------------------------------------------------------------------------------- client
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
-    import logging
-
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     # A lost worker is handled by resubmitting from the client (see run_sweep), the same way for
     # a local and a remote cluster, so the local scheduler gives up on a task at the first loss.
@@ -224,6 +221,23 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         finally:
             client.close()
         return
+    with local_cluster(workers) as cluster:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+
+
+@contextlib.contextmanager
+def local_cluster(workers: int | None) -> Iterator[Any]:
+    """A Dask ``LocalCluster`` of ``workers`` single-threaded processes on loopback (default:
+    one per core), closed on exit."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+
     n = (os.cpu_count() or 1) if workers is None else workers
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
         cluster = LocalCluster(
@@ -236,11 +250,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
             silence_logs=logging.ERROR,
         )
     try:
-        client = Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
+        yield cluster
     finally:
         cluster.close()
 
