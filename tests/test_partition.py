@@ -465,6 +465,8 @@ def test_coverage_cost_matches_double_loop(scene):
                     total += np.sum((c - p) ** 2) * max(density.ravel()[k], 0.0)
     total *= world.cell_area
     assert coverage_cost(world, gen, density) == pytest.approx(total, rel=1e-9, abs=1e-15)
+    stacked = coverage_cost(world, gen, np.stack([density, 2 * density]))
+    np.testing.assert_allclose(stacked, [total, 2 * total], rtol=1e-9, atol=1e-15)
 
 
 def test_coverage_cost_is_zero_for_zero_density_and_positive_otherwise():

@@ -257,13 +257,15 @@ def run(
         centroid_log.append(np.asarray(centroids))
         raw_centroid_log.append(np.asarray(raw))
         moved_log.append(np.asarray(moved))
+        costs = np.asarray(partition.coverage_cost(world, positions, np.stack([phi_grid, density])))
+        cost_true, cost_estimated = costs
         row = {
             "iteration": it,
             "mission_time_s": step_total * nc.dt,
             "max_variance": max_var,
             "mean_variance": mean_var,
-            "cost_true": partition.coverage_cost(world, positions, phi_grid),
-            "cost_estimated": partition.coverage_cost(world, positions, density),
+            "cost_true": float(cost_true),
+            "cost_estimated": float(cost_estimated),
             "mse": mse,
             "explorers": int(explore.sum()),
             "arrived": int(arrived.sum()),

@@ -374,16 +374,24 @@ def _geodesic_argmin(
 
 
 # ---------------------------------------------------------------------- coverage cost
-def coverage_cost(world: World, positions: np.ndarray, density: np.ndarray) -> float:
+def coverage_cost(world: World, positions: np.ndarray, density: np.ndarray) -> float | np.ndarray:
     """Coverage cost ``H(p, phi) = sum_i sum_{c in V_i(p)} |c - p_i|^2 max(phi(c), 0) dA``.
 
     ``V_i(p)`` are the Voronoi cells of ``positions`` (``(n, 2)``) over the free cells. The
     density is clipped below at 0, so the true ``phi`` (non-negative) and the GP mean
-    ``phi_hat`` are treated alike.
+    ``phi_hat`` are treated alike. ``density`` is ``(ny, nx)`` (returns a float) or a stack
+    ``(k, ny, nx)`` of densities on the same cells (returns ``(k,)``).
     """
     pos = _points(positions, "positions")
+    dens = np.asarray(density, dtype=float)
+    single = dens.ndim == 2
+    stack = dens[None] if single else dens
+    if stack.ndim != 3:
+        raise ConfigError(f"density: must be (ny, nx) or (k, ny, nx), got {dens.shape}")
+    _grid(world, stack[0], "density")
     lab = voronoi(world, pos).ravel()
-    phi = np.clip(_grid(world, density, "density", dtype=float).ravel(), 0.0, None)
+    phi = np.clip(stack.reshape(len(stack), -1), 0.0, None)
     sel = np.flatnonzero(lab >= 0)
     d2 = np.sum((world.centres[sel] - pos[lab[sel]]) ** 2, axis=1)
-    return float(np.dot(d2, phi[sel]) * world.cell_area)
+    cost = (phi[:, sel] @ d2) * world.cell_area
+    return float(cost[0]) if single else cost
