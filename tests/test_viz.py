@@ -164,3 +164,22 @@ def test_cli_animate_bad_input_exits_2(run_dir, extra, tmp_path, monkeypatch, ca
     assert main(["animate", str(run_dir), *extra]) == 2
     assert capsys.readouterr().err.startswith("swarmcov: error:")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_never_replaces_existing_files_without_overwrite(run_dir, tmp_path, capsys):
+    out = tmp_path / "figs"
+    out.mkdir()
+    mine = out / "fig3c.png"
+    mine.write_text("user data")
+    assert main(["plot", str(run_dir), "--out", str(out), "--quiet"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert mine.read_text() == "user data" and sorted(out.iterdir()) == [mine]
+    video = tmp_path / "v.gif"
+    video.write_text("user data")
+    args = ["animate", str(run_dir), "--out", str(video), "--max-frames", "3", "--quiet"]
+    assert main(args) == 2
+    assert video.read_text() == "user data"
+    assert main([*args, "--overwrite"]) == 0
+    assert video.read_bytes()[:3] == b"GIF"
+    assert main(["plot", str(run_dir), "--out", str(out), "--quiet", "--overwrite"]) == 0
+    assert mine.read_bytes()[:4] == b"\x89PNG"

@@ -12,7 +12,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 from typing import Any
+
+from ..errors import ConfigError
 
 #: File formats of ``swarmcov plot``.
 FORMATS = ("png", "svg", "pdf")
@@ -48,9 +51,20 @@ __all__ = [
 ]
 
 
-def _cmd_plot(args: argparse.Namespace) -> int:
-    from .figures import plot_run
+def _refuse_overwrite(paths: list[Path], overwrite: bool) -> None:
+    taken = [str(p) for p in paths if p.exists()]
+    if taken and not overwrite:
+        raise ConfigError(
+            f"--out: {', '.join(taken[:3])}{' ...' if len(taken) > 3 else ''} already exists; "
+            "pass --overwrite to replace it"
+        )
 
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .figures import FIGURE3, plot_run
+
+    dest = Path(args.out) if args.out else Path(args.run_dir) / "figures"
+    _refuse_overwrite([dest / f"{name}.{args.format}" for name in FIGURE3], args.overwrite)
     paths = plot_run(args.run_dir, args.out, iteration=args.iteration, fmt=args.format)
     if not args.quiet:
         print(f"{len(paths)} figures -> {paths[0].parent}")
@@ -72,6 +86,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
     from .animation import animate_run
 
+    _refuse_overwrite([Path(args.out)], args.overwrite)
     try:
         info = animate_run(
             args.run_dir,
@@ -99,6 +114,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     )
     p.add_argument("--format", choices=FORMATS, default="png", help="file format (default png)")
     p.add_argument("--out", help="output directory (default RUN_DIR/figures)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing figure files")
     p.add_argument("--quiet", action="store_true", help="no summary line")
     p.set_defaults(func=_cmd_plot)
 
@@ -122,5 +138,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     a.add_argument(
         "--trail", type=float, default=5.0, help="trail length in mission seconds (default 5)"
     )
+    a.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     a.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     a.set_defaults(func=_cmd_animate)
