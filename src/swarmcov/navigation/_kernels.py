@@ -45,6 +45,9 @@ _STEP_TOL = 1e-12
 _CONTACT_SLACK = 1e-20
 # A candidate on a truncated cone's cap (collision exactly at the horizon) counts as free.
 _HORIZON_TOL = 1e-9
+# Relative margin of the bounds that drop a side from the pairwise intersections (the
+# intersections and their distances are rounded).
+_BOUND_TOL = 1e-9
 # Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
 # no "nnan"/"ninf": infinities mark "no collision" and "nothing found yet".
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -276,12 +279,29 @@ def build_regions(
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def choose_velocity(
-    pref_x, pref_y, k, apex, s1, s2, cen, rad, kind, hor, vmax, w, cand_x, cand_y, inv_tc, work
+    pref_x,
+    pref_y,
+    k,
+    apex,
+    s1,
+    s2,
+    cen,
+    rad,
+    kind,
+    hor,
+    vmax,
+    w,
+    cand_x,
+    cand_y,
+    inv_tc,
+    work,
+    icone,
 ):
     """HRVO choice (eq. 18-19) with the penalty fallback (eq. 20-21) among ``k`` regions.
 
     ``cand_x``, ``cand_y`` hold ``v_max`` times the fallback samples from index 1 on;
-    ``work`` is a ``(7, 2 * cap)`` scratch buffer. Returns ``(vx, vy, fell_back)``.
+    ``work`` is a ``(8, 2 * cap)`` scratch buffer, ``icone`` an integer ``(2 * cap,)`` one.
+    Returns ``(vx, vy, fell_back)``.
     """
     ns = cand_x.shape[0] - 1
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
@@ -292,6 +312,8 @@ def choose_velocity(
     pd = work[4]
     pcx = work[5]
     pcy = work[6]
+    lbound = work[7]
+    lcone = icone
     vdx = pref_x
     vdy = pref_y
     fell = False
@@ -386,26 +408,54 @@ def choose_velocity(
                         best = dd
                         bx = cx
                         by = cy
-        # sides against each other: a branch-free (vectorisable) pass over the sides of
-        # later cones gives each intersection's distance to v_des (inf when the rays do
-        # not meet inside the speed disc); only those nearer than the best are validated
+        # sides against each other. A side can only give a candidate better than the best
+        # so far if it enters the speed disc and its nearest point to v_des is nearer than the
+        # best (every intersection lies on it): the other sides are dropped first (with a
+        # margin for rounding), the rest are kept in their order, so the candidates come in
+        # the same order as over all sides. A branch-free (vectorisable) pass over the kept
+        # sides of later cones gives each intersection's distance to v_des (inf when the rays
+        # do not meet inside the speed disc); only those nearer than the best are validated.
+        na = 0
         for j in range(k):
-            lx[2 * j] = s1[j, 0]
-            ly[2 * j] = s1[j, 1]
-            lx[2 * j + 1] = s2[j, 0]
-            ly[2 * j + 1] = s2[j, 1]
-            lax[2 * j] = apex[j, 0]
-            lay[2 * j] = apex[j, 1]
-            lax[2 * j + 1] = apex[j, 0]
-            lay[2 * j + 1] = apex[j, 1]
-        for ia in range(2 * k - 2):
-            ca = ia // 2
+            ax = apex[j, 0]
+            ay = apex[j, 1]
+            slack = _BOUND_TOL * (ax * ax + ay * ay + vmax * vmax)
+            qx = vdx - ax
+            qy = vdy - ay
+            for side in range(2):
+                if side == 0:
+                    sx = s1[j, 0]
+                    sy = s1[j, 1]
+                else:
+                    sx = s2[j, 0]
+                    sy = s2[j, 1]
+                t = max(-(ax * sx + ay * sy), 0.0)
+                if (ax + t * sx) ** 2 + (ay + t * sy) ** 2 > vmax2 + slack:
+                    continue  # the ray misses the speed disc
+                t = max(qx * sx + qy * sy, 0.0)
+                lb = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
+                lbm = lb - slack - _BOUND_TOL * lb
+                if lbm > best:
+                    continue
+                lx[na] = sx
+                ly[na] = sy
+                lax[na] = ax
+                lay[na] = ay
+                lcone[na] = j
+                lbound[na] = lbm
+                na += 1
+        for ia in range(na - 1):
+            if lbound[ia] > best:
+                continue  # the best improved since this side was kept
+            ca = lcone[ia]
             ax = lax[ia]
             ay = lay[ia]
             ex = lx[ia]
             ey = ly[ia]
-            lo2 = 2 * ca + 2
-            for ib in range(lo2, 2 * k):
+            lo2 = ia + 1
+            if lcone[lo2] == ca:
+                lo2 += 1
+            for ib in range(lo2, na):
                 fx = lx[ib]
                 fy = ly[ib]
                 d = ex * fy - ey * fx
@@ -422,9 +472,9 @@ def choose_velocity(
                 pd[ib] = dd if ok else np.inf
                 pcx[ib] = cx
                 pcy[ib] = cy
-            for ib in range(lo2, 2 * k):
+            for ib in range(lo2, na):
                 if pd[ib] < best and _valid(
-                    pcx[ib], pcy[ib], ca, ib // 2, k, apex, s1, s2, cen, rad, hor
+                    pcx[ib], pcy[ib], ca, lcone[ib], k, apex, s1, s2, cen, rad, hor
                 ):
                     best = pd[ib]
                     bx = pcx[ib]
@@ -465,8 +515,9 @@ def region_buffers(cap, samples, vmax):
     cand_x[1:] = vmax * samples[:, 0]
     cand_y[1:] = vmax * samples[:, 1]
     inv_tc = np.empty(ns + 1)
-    work = np.empty((7, 2 * cap))
-    return apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work
+    work = np.empty((8, 2 * cap))
+    icone = np.empty(2 * cap, np.int64)
+    return apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
@@ -489,7 +540,7 @@ def hrvo_select(
         if deg > maxdeg:
             maxdeg = deg
     cap = maxdeg + m + 4
-    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work = region_buffers(
+    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone = region_buffers(
         cap, samples, vmax
     )
     out = np.empty((n, 2))
@@ -536,6 +587,7 @@ def hrvo_select(
             cand_y,
             inv_tc,
             work,
+            icone,
         )
         out[i, 0] = bx
         out[i, 1] = by
@@ -705,7 +757,7 @@ def _before(d2a, ja, d2b, jb):
     return d2a < d2b or (d2a == d2b and ja < jb)
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def _scan(c, i, px, py, p, start, order, kmax, d2max, count, out_j, out_d2):
     """Add the robots of cell ``c`` to robot ``i``'s neighbour list; returns its new length."""
     for q in range(start[c], start[c + 1]):
@@ -963,7 +1015,7 @@ def _select_stripe(
     nb_j = np.empty(max(width, 1), np.int64)
     nb_d2 = np.empty(max(width, 1))
     cap = min(width, n - 1) + m + 4
-    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work = region_buffers(
+    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone = region_buffers(
         cap, samples, vmax
     )
     for i in range(first, n, stride):
@@ -976,7 +1028,23 @@ def _select_stripe(
         )  # fmt: skip
         px, py = _clip(pref[i, 0], pref[i, 1], vmax)
         bx, by, fb = choose_velocity(
-            px, py, k, apex, s1, s2, cen, rad, kind, hor, vmax, w, cand_x, cand_y, inv_tc, work
+            px,
+            py,
+            k,
+            apex,
+            s1,
+            s2,
+            cen,
+            rad,
+            kind,
+            hor,
+            vmax,
+            w,
+            cand_x,
+            cand_y,
+            inv_tc,
+            work,
+            icone,
         )
         fell[i] = fb
         if not (math.isfinite(bx) and math.isfinite(by)):
