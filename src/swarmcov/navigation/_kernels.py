@@ -1077,12 +1077,17 @@ def navigate_step(
     out,
 ):
     """Safe velocities of all robots written to ``out`` ``(n, 2)``; returns the number of
-    robots that used the fallback.
+    robots that used the fallback, or ``-1 - q`` (nothing written) when input ``q`` (0: ``p``,
+    1: ``v_in``, 2: ``pref``) holds a non-finite value.
 
     ``dist`` is the neighbour distance (``inf``: unlimited), ``kmax`` the neighbour limit
     (``< 0``: unlimited). ``margin_rel`` and ``max_sweeps`` are the safety projection's.
     """
     n = p.shape[0]
+    for which, arr in enumerate((p, v_in, pref)):
+        for i in range(n):
+            if not (math.isfinite(arr[i, 0]) and math.isfinite(arr[i, 1])):
+                return -1 - which
     if n == 0:
         return 0
     # numerical margin of the safety projection (safety.safety_margin)

@@ -96,14 +96,24 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     return x
 
 
-def _as_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
+def _shaped_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    """``value`` as a C-contiguous float ``(n, 2)`` array (shape checked, values not)."""
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and len(arr) != n):
         want = "(n, 2)" if n is None else f"({n}, 2)"
         raise ConfigError(f"{name}: must have shape {want}, got {arr.shape}")
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
+
+
+def _as_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    arr = _shaped_points(name, value, n)
     if not np.all(np.isfinite(arr)):
         raise ConfigError(f"{name}: values must be finite")
-    return np.ascontiguousarray(arr)
+    return arr
+
+
+# Names of the inputs of HRVONavigator.step, in the order of navigate_step's error codes.
+_INPUT_NAMES = ("positions", "velocities", "preferred")
 
 
 class HRVONavigator:
@@ -248,9 +258,12 @@ class HRVONavigator:
         neighbour search, HRVO, safety projection); it computes what :meth:`step_reference`
         computes.
         """
-        p, v, pref = self._inputs(positions, velocities, preferred)
+        p = _shaped_points("positions", positions)
+        n = len(p)
+        v = _shaped_points("velocities", velocities, n)
+        pref = _shaped_points("preferred", preferred, n)
         out = np.empty_like(p)
-        self.fallback_count_ = navigate_step(
+        fallbacks = navigate_step(
             p,
             v,
             pref,
@@ -272,6 +285,9 @@ class HRVONavigator:
             MAX_SWEEPS,
             out,
         )
+        if fallbacks < 0:  # the kernel checks the values: -1 - index of the non-finite input
+            raise ConfigError(f"{_INPUT_NAMES[-1 - fallbacks]}: values must be finite")
+        self.fallback_count_ = fallbacks
         return out
 
     def step_reference(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
