@@ -485,9 +485,13 @@ def choose_velocity(
         fell = True
         cand_x[0] = vdx
         cand_y[0] = vdy
-        _inverse_collision_times(cand_x, cand_y, k, apex, cen, rad, kind, inv_tc)
+        # v_des and the standstill first: their least penalty bounds the rest, and a sample
+        # whose distance to v_des alone exceeds it cannot win (the collision term is >= 0);
+        # the others are gathered in their order, so ties go to the same sample
+        n1 = min(2, ns + 1)
+        _inverse_collision_times(cand_x[:n1], cand_y[:n1], k, apex, cen, rad, kind, inv_tc[:n1])
         bestp = np.inf
-        for q in range(ns + 1):
+        for q in range(n1):
             if inv_tc[q] == np.inf:
                 continue
             pen = w * inv_tc[q] + math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2)
@@ -495,6 +499,25 @@ def choose_velocity(
                 bestp = pen
                 bx = cand_x[q]
                 by = cand_y[q]
+        gx = work[0]
+        gy = work[1]
+        ginv = work[2]
+        cut = bestp * (1.0 + _BOUND_TOL)
+        m = 0
+        for q in range(n1, ns + 1):
+            if not math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2) > cut:
+                gx[m] = cand_x[q]
+                gy[m] = cand_y[q]
+                m += 1
+        _inverse_collision_times(gx[:m], gy[:m], k, apex, cen, rad, kind, ginv[:m])
+        for q in range(m):
+            if ginv[q] == np.inf:
+                continue
+            pen = w * ginv[q] + math.sqrt((gx[q] - vdx) ** 2 + (gy[q] - vdy) ** 2)
+            if pen < bestp:
+                bestp = pen
+                bx = gx[q]
+                by = gy[q]
     return bx, by, fell
 
 
@@ -515,7 +538,7 @@ def region_buffers(cap, samples, vmax):
     cand_x[1:] = vmax * samples[:, 0]
     cand_y[1:] = vmax * samples[:, 1]
     inv_tc = np.empty(ns + 1)
-    work = np.empty((8, 2 * cap))
+    work = np.empty((8, max(2 * cap, samples.shape[0] + 1)))
     icone = np.empty(2 * cap, np.int64)
     return apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone
 
@@ -789,7 +812,7 @@ def _scan(c, i, px, py, p, start, order, kmax, d2max, count, out_j, out_d2):
     return count
 
 
-@njit(cache=_CACHE)
+@njit(cache=_CACHE, inline="always")
 def knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, out_j, out_d2):
     """Neighbours of robot ``i`` (see the module docstring) written to ``out_j``; returns
     their number. ``out_d2`` is scratch (squared distances). ``dist`` may be ``inf``."""
