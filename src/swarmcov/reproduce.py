@@ -17,7 +17,6 @@ import contextlib
 import html
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .io import write_text_atomic
+from .progress import ProgressBar
 
 __all__ = [
     "ROBOTS",
@@ -774,17 +774,7 @@ def _html(md: str, figures: Path) -> str:
 
 # ----------------------------------------------------------------------------- CLI
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    bar = None
-
-    def progress(done: int, total: int) -> None:
-        nonlocal bar
-        if args.quiet:
-            return
-        if bar is None:
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True)
-        bar.update(done - bar.n)
+    bar = ProgressBar("run", quiet=args.quiet)
 
     try:
         outcome = reproduce(
@@ -793,11 +783,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             quick=args.quick,
-            progress=progress,
+            progress=bar,
         )
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     if not args.quiet:
         print(
             f"{outcome.runs} runs, {outcome.failed} failed, {outcome.wall_time_s:.0f} s "

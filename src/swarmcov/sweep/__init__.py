@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..progress import ProgressBar
 from .runner import RunRecord, SweepOutcome, execute_run, results_frame, run_sweep
 from .spec import RunSpec, Sweep, canonical_key, load_sweep, parse_sweep, run_id
 
@@ -34,19 +35,11 @@ _MAX_ERRORS_SHOWN = 10
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.file)
-    bar = None
+    # runs done before this invocation are the bar's initial count, not part of the rate/ETA
+    bar = ProgressBar("run", quiet=args.quiet)
 
     def progress(done: int, total: int, failed: int) -> None:
-        nonlocal bar
-        if args.quiet:
-            return
-        if bar is None:
-            from tqdm import tqdm
-
-            # runs done before this invocation are the initial count, not part of the rate/ETA
-            bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True)
-        bar.set_postfix(failed=failed, refresh=False)
-        bar.update(done - bar.n)
+        bar(done, total, failed=failed)
 
     try:
         outcome = run_sweep(
@@ -59,9 +52,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             progress=progress,
         )
     except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
-            bar = None
+        bar.close()  # before the message, so the two do not interleave
         print(
             f"swarmcov: interrupted; finished runs are kept in {args.out}, "
             "run the same command to resume",
@@ -69,8 +60,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
         return 130
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     for n, (rid, error) in enumerate(outcome.errors.items()):
         if n == _MAX_ERRORS_SHOWN:
             print(f"swarmcov: ... and {outcome.failed - n} more failed runs", file=sys.stderr)

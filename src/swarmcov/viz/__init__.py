@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..progress import ProgressBar
 
 #: File formats of ``swarmcov plot``.
 FORMATS = ("png", "svg", "pdf")
@@ -72,17 +72,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    bar = None
-
-    def progress(done: int, total: int) -> None:
-        nonlocal bar
-        if args.quiet:
-            return
-        if bar is None:  # created once the input is checked and rendering starts
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, unit="frame", file=sys.stderr, dynamic_ncols=True, leave=False)
-        bar.update(done - bar.n)
+    bar = ProgressBar("frame", quiet=args.quiet, leave=False)
 
     from .animation import animate_run
 
@@ -95,11 +85,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             max_frames=args.max_frames,
             field=args.field,
             trail=args.trail,
-            progress=progress,
+            progress=bar,
         )
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     if not args.quiet:
         print(f"{info.frames} frames at {info.fps:g} fps ({info.duration_s:.1f} s) -> {info.path}")
     return 0
