@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from .. import partition  # noqa: E402
+from .figures import voronoi_edges  # noqa: E402
 
 if TYPE_CHECKING:
     from ..record import Result
@@ -43,14 +44,6 @@ def _draw_robots(ax, positions, radius, clearance) -> None:
             )
 
 
-def _voronoi_edges(world, labels) -> np.ndarray:
-    """Boolean (ny, nx) mask of cells on a Voronoi boundary."""
-    edge = np.zeros(labels.shape, dtype=bool)
-    edge[:, 1:] |= (labels[:, 1:] != labels[:, :-1]) & (labels[:, 1:] >= 0) & (labels[:, :-1] >= 0)
-    edge[1:, :] |= (labels[1:, :] != labels[:-1, :]) & (labels[1:, :] >= 0) & (labels[:-1, :] >= 0)
-    return edge
-
-
 def snapshot(result: Result, path: str | os.PathLike[str]) -> None:
     """Final estimate as a heat map, obstacles, the Voronoi cells of the final positions and the
     robots with their clearance discs."""
@@ -62,7 +55,7 @@ def snapshot(result: Result, path: str | os.PathLike[str]) -> None:
     mean = np.where(world.free, result.posterior_mean, np.nan)
     im = ax.imshow(mean, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="viridis", zorder=1)
     fig.colorbar(im, ax=ax, label="estimated density phi_hat")
-    edges = np.ma.masked_where(~_voronoi_edges(world, labels), np.ones(labels.shape))
+    edges = np.ma.masked_where(~voronoi_edges(labels), np.ones(labels.shape))
     ax.imshow(
         edges,
         origin="lower",
