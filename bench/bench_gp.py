@@ -3,7 +3,8 @@
 For M existing measurements, time adding 16 more and getting the posterior mean and variance on
 the 2500 cell centres of the unit-square grid (spacing 0.02):
 
-- ours: ``GaussianProcess`` with the grid attached (incremental factor and grid posterior);
+- ours: ``GaussianProcess`` with the grid attached (incremental factor and grid posterior, the
+  grid's ``V = L^{-1} K(X, grid)`` stored in the Gaussian kernel's separable basis);
 - scikit-learn: ``GaussianProcessRegressor`` refitted on all data, ``predict(return_std=True)``.
 
 Run ``python bench/bench_gp.py`` (``--sizes 400 1600`` to choose M, ``--repeats`` for the number
@@ -46,15 +47,16 @@ def field(x: np.ndarray) -> np.ndarray:
     return 20 * (bump(0.5, 0.8) + bump(0.2, 0.2) + bump(0.85, 0.3)) + 12 * bump(0.5, 0.6)
 
 
-def work_ratio(m: int, n: int, q: int) -> float:
+def work_ratio(m: int, n: int, q: int, rank: int) -> float:
     """Multiply-adds of a refit + predict over those of our update, leading terms only.
 
-    scikit-learn: Cholesky of the ``(m + n)`` system and the triangular solve for the ``q``
-    query points; ours: the solve ``L^{-1} K(X, new)`` and the product ``B V`` for the grid.
-    The speed-up cannot much exceed this unless the two run at different flop rates.
+    scikit-learn: Cholesky of the ``(m + n)`` system (``(m + n)^3 / 6``) and the triangular
+    solve for the ``q`` query points; ours: the solve ``L^{-1} K(X, new)`` and the product
+    ``B V`` with ``V`` stored in the grid basis of ``rank`` dimensions. The speed-up cannot much
+    exceed this unless the two run at different flop rates.
     """
     big = m + n
-    return (big**3 / 3 + big**2 * q / 2) / (n * m * m / 2 + n * m * q)
+    return (big**3 / 6 + big**2 * q / 2) / (n * m * m / 2 + n * m * rank)
 
 
 def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
@@ -104,7 +106,7 @@ def measure(m: int, repeats: int, seed: int) -> dict[str, float]:
         "sklearn_ms": ref_ms,
         "speedup": ref_ms / ours_ms,
         "best_speedup": min(ref_t) / min(ours_t),
-        "work_ratio": work_ratio(m, NEW, len(grid)),
+        "work_ratio": work_ratio(m, NEW, len(grid), base.grid_rank or len(grid)),
         "max_abs_diff_mean": float(np.max(np.abs(mean - ref_mean))),
         "max_abs_diff_var": float(np.max(np.abs(var - ref_var))),
     }

@@ -219,6 +219,118 @@ def test_grid_attached_after_data_then_extended():
     np.testing.assert_allclose(gv, var, rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize(
+    ("grid", "attach_after"),
+    [
+        (UNIT_GRID, 0),
+        (UNIT_GRID, 9),
+        (World(domain=(0.0, 2.0, 0.0, 1.0), spacing=0.025).centres, 0),
+        (World(domain=(-1.0, 0.5, 0.5, 1.5), spacing=0.02).centres[::-1].copy(), 4),
+    ],
+)
+def test_separable_grid_basis_equals_dense_grid_posterior(grid, attach_after):
+    """The Gaussian kernel's separable basis on tensor grids agrees with the stored V.
+
+    Data cover the grid's bounding box and beyond it (rows of points outside the grid are
+    kernel rows the basis must still hold); the grid in the last case is in reverse order.
+    """
+    rng = np.random.default_rng(21)
+    lo, hi = grid.min(axis=0) - 0.2, grid.max(axis=0) + 0.2
+    fast, dense = GaussianProcess(), GaussianProcess()
+    for i in range(40):
+        if i == attach_after:
+            fast.attach_grid(grid)
+            dense._f.attach_grid(grid, separable=False)
+        x = lo + (hi - lo) * rng.random((16, 2))
+        y = field(x) + rng.normal(0.0, np.sqrt(NOISE), 16)
+        fast.add(x, y)
+        dense.add(x, y)
+    assert fast._f._basis is not None and fast.grid_rank == fast._f._basis.rank < len(grid)
+    assert dense._f._basis is None and dense.grid_rank == len(grid)
+    fm, fv = fast.grid_mean_variance()
+    dm, dv = dense.grid_mean_variance()
+    ref_mean, ref_var, _ = batch_posterior(
+        "gaussian", SCALE, NOISE, fast.points_, fast.values_, grid
+    )
+    np.testing.assert_allclose(dm, ref_mean, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fm, ref_mean, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fv, ref_var, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fv, dv, rtol=0, atol=1e-12)
+
+
+def test_separable_basis_holds_every_kernel_row():
+    """Left-out part of k(x, grid) for points anywhere (far outside too) is below the tolerance."""
+    from swarmcov.estimation import _BASIS_TOL, _SeparableGrid
+
+    basis = _SeparableGrid.build(UNIT_GRID, SCALE)
+    assert basis is not None
+    x = np.random.default_rng(3).uniform(-3.0, 4.0, (4000, 2))
+    rows = kernel_matrix("gaussian", SCALE, x, UNIT_GRID)
+    left = np.linalg.norm(rows - basis.expand(basis.coefficients(x)), axis=1)
+    # kron(a, b) - kron(Pa, Pb) = (a - Pa) (x) b + Pa (x) (b - Pb): at most tol (|a| + |b|)
+    u, w = np.unique(UNIT_GRID[:, 0]), np.unique(UNIT_GRID[:, 1])
+    na = np.linalg.norm(np.exp(-((x[:, :1] - u) ** 2) / SCALE), axis=1)
+    nb = np.linalg.norm(np.exp(-((x[:, 1:] - w) ** 2) / SCALE), axis=1)
+    assert np.all(left <= _BASIS_TOL * (na + nb) + 1e-15)
+    # the basis is orthonormal, so coefficients carry the rows' norms
+    np.testing.assert_allclose(
+        np.linalg.norm(basis.coefficients(x), axis=1), np.linalg.norm(rows, axis=1), atol=1e-13
+    )
+
+
+@pytest.mark.parametrize(
+    ("kind", "grid"),
+    [("exponential", UNIT_GRID), ("gaussian", QUERY), ("gaussian", UNIT_GRID[1:].copy())],
+)
+def test_grid_basis_only_for_gaussian_kernel_on_tensor_grids(kind, grid):
+    gp = GaussianProcess(kernel=kind)
+    gp.attach_grid(grid)
+    assert gp._f._basis is None
+
+
+def test_basis_left_out_when_it_saves_nothing():
+    """At a scale far below the spacing every 1-D kernel row is needed: the stored V is used."""
+    from swarmcov.estimation import _SeparableGrid
+
+    assert _SeparableGrid.build(UNIT_GRID, 1e-5) is None
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5, 16, 31, 33, 64])
+def test_compiled_forward_solve_equals_blas(n):
+    """The row-block forward substitution (few right-hand sides) against scipy's solve."""
+    from scipy.linalg import solve_triangular
+
+    from swarmcov._linalg import forward_rows
+
+    rng = np.random.default_rng(n)
+    gp = GaussianProcess()
+    for size in (700, 5, 300, 3, 100, 7):
+        gp.add(rng.random((size, 2)), rng.random(size))
+    assert len(gp._f.blocks) == 4
+    rhs = rng.normal(size=(gp.n_points, n))
+    ref = solve_triangular(gp.L_, rhs, lower=True)
+    z = forward_rows(gp._f.blocks, rhs.T)
+    np.testing.assert_allclose(z.T, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_extension_by_many_points_equals_few():
+    """Adds above and below the compiled solve's size limit give the same posterior."""
+    from swarmcov.estimation import _FEW_RHS
+
+    rng = np.random.default_rng(5)
+    x = rng.random((300, 2))
+    y = field(x)
+    few, many = GaussianProcess(), GaussianProcess()
+    few.add(x[:100], y[:100])
+    many.add(x[:100], y[:100])
+    for lo in range(100, 300, 8):
+        few.add(x[lo : lo + 8], y[lo : lo + 8])
+    many.add(x[100:], y[100:])
+    assert 8 <= _FEW_RHS < 200
+    for a, b in zip(few.predict(QUERY), many.predict(QUERY), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
 def test_grid_posterior_without_grid_raises():
     with pytest.raises(RuntimeError, match="attach_grid"):
         GaussianProcess().grid_mean_variance()

@@ -15,7 +15,11 @@ Estimators follow the :class:`Estimator` protocol and are registered by name in
   factor of ``K + s^2 I`` is extended by a block update when measurements arrive, never refitted.
   With the grid attached (``attach_grid``) its posterior there is kept up to date: with
   ``V = L^{-1} K(X, grid)`` stored, ``m_new`` new measurements cost ``O(m_new * m * q)`` rather
-  than ``O(m^2 q)``; memory and cost grow with the number of measurements ``m``.
+  than ``O(m^2 q)``; memory and cost grow with the number of measurements ``m``. For the Gaussian
+  kernel on a tensor grid, ``V`` is stored in a separable basis of the kernel's rows on the grid,
+  truncated where it leaves out at most 1e-14 of any row (``grid_rank`` columns instead of
+  ``q``: 961 of 2,500 at the defaults), and the new rows' ``L21`` come from a compiled forward
+  substitution (``swarmcov._linalg``); the results stay those of the exact GP to about 1e-12.
 - ``"cells"`` (:class:`CellGaussianProcess`): measurements are snapped to the nearest point of the
   attached grid, and the posterior on the ``q`` grid points is kept as a Gaussian (mean and
   covariance) updated by exact Kalman steps: ``O(k q^2)`` per add of measurements at ``k``
@@ -38,6 +42,7 @@ from scipy.linalg.blas import dsyrk, dtrsm
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from ._linalg import forward_rows
 from .errors import ConfigError
 
 __all__ = [
@@ -60,6 +65,14 @@ PRIOR_VARIANCE = 1.0
 # Row blocks of the Cholesky factor are merged (binary-counter style) up to this many rows, so a
 # forward substitution loops over O(m / _MERGE_ROWS + log m) blocks however small the batches.
 _MERGE_ROWS = 1024
+
+# On a tensor grid with the Gaussian kernel, the grid's kernel columns are kept in a separable
+# basis that leaves out at most this much of any kernel row (Euclidean norm, kernel values <= 1).
+_BASIS_TOL = 1e-14
+
+# Extensions by at most this many points solve for L21 with the compiled kernel of _linalg
+# (BLAS's triangular solve is slow on few right-hand sides), larger ones with BLAS.
+_FEW_RHS = 32
 
 # predict() solves for at most this many entries of L^{-1} K(X, points) at a time (128 MiB).
 _CHUNK_ELEMENTS = 1 << 24
@@ -157,6 +170,76 @@ class _Growing:
         self.n = need
 
 
+class _SeparableGrid:
+    """Kernel rows on a tensor grid in a truncated separable basis (Gaussian kernel only).
+
+    The Gaussian kernel factorises, ``k(x, g) = a(x_1)[i] b(x_2)[j]`` for the grid point
+    ``g = (u_i, w_j)`` with ``a(t) = exp(-(t - u)^2 / scale)`` over the grid's distinct
+    ``x_1`` values ``u`` (and ``b`` likewise over ``w``). The 1-D rows ``a(t)``, ``t`` real,
+    lie numerically in a subspace of few dimensions (about 27 of 50 at scale 0.04 and spacing
+    0.02): ``Qa`` is an orthonormal basis of it, from the SVD of ``a(t)`` sampled over every
+    ``t`` where a row is not negligible. A kernel row is then ``kron(Qb^T b, Qa^T a)`` in the
+    basis ``Qb (x) Qa`` of ``ra * rb`` dimensions instead of the grid's ``nx * ny``. The rank is
+    the smallest whose left-out part of any sampled row is at most ``_BASIS_TOL`` (checked on a
+    second sample half a step apart).
+    """
+
+    def __init__(self, grid: np.ndarray, scale: float, qa: np.ndarray, qb: np.ndarray) -> None:
+        self.scale = scale
+        self.u = np.unique(grid[:, 0])
+        self.w = np.unique(grid[:, 1])
+        self.qa, self.qb = qa, qb
+        self.ia = np.searchsorted(self.u, grid[:, 0])
+        self.ib = np.searchsorted(self.w, grid[:, 1])
+
+    @property
+    def rank(self) -> int:
+        return self.qa.shape[1] * self.qb.shape[1]
+
+    @classmethod
+    def build(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
+        """The basis for ``grid``, or ``None`` when it is no tensor grid or saves nothing."""
+        u, w = np.unique(grid[:, 0]), np.unique(grid[:, 1])
+        q = grid.shape[0]
+        if u.size * w.size != q:
+            return None
+        cell = np.searchsorted(w, grid[:, 1]) * u.size + np.searchsorted(u, grid[:, 0])
+        if np.unique(cell).size != q:
+            return None
+        qa, qb = cls._basis_1d(u, scale), cls._basis_1d(w, scale)
+        if qa.shape[1] == u.size and qb.shape[1] == w.size:
+            return None
+        return cls(grid, scale, qa, qb)
+
+    @staticmethod
+    def _basis_1d(u: np.ndarray, scale: float) -> np.ndarray:
+        # rows below exp(-40) everywhere lie beyond `reach` of every grid value
+        reach = np.sqrt(40.0 * scale)
+        step = np.sqrt(scale) / 50.0
+        t = np.arange(u[0] - reach, u[-1] + reach + step, step)
+        _, _, vt = np.linalg.svd(np.exp(-((t[:, None] - u) ** 2) / scale), full_matrices=False)
+        # left-out norm of every row of a second sample for each rank r (0 .. u.size)
+        c = np.exp(-((t[:, None] + step / 2 - u) ** 2) / scale) @ vt.T
+        tail = np.cumsum((c**2)[:, ::-1], axis=1)[:, ::-1]  # tail[:, r]: left out at rank r
+        left = np.sqrt(tail.max(axis=0))
+        ok = np.flatnonzero(left <= _BASIS_TOL)
+        r = int(ok[0]) if ok.size else u.size
+        return np.ascontiguousarray(vt[:r].T)
+
+    def coefficients(self, x: np.ndarray) -> np.ndarray:
+        """Kernel rows ``k(x, grid)`` in the basis, ``(n, rank)``."""
+        ca = np.exp(-((x[:, :1] - self.u) ** 2) / self.scale) @ self.qa
+        cb = np.exp(-((x[:, 1:] - self.w) ** 2) / self.scale) @ self.qb
+        return (cb[:, :, None] * ca[:, None, :]).reshape(x.shape[0], -1)
+
+    def expand(self, c: np.ndarray) -> np.ndarray:
+        """Values on the grid ``(n, q)`` of the rows ``c`` ``(n, rank)`` in the basis."""
+        n = c.shape[0]
+        c3 = c.reshape(n, self.qb.shape[1], self.qa.shape[1])
+        full = self.qb @ c3 @ self.qa.T  # (n, len(w), len(u))
+        return full[:, self.ib, self.ia]
+
+
 class _Factor:
     """Incremental Cholesky factor ``L`` of ``K(X, X) + diag(noise)`` and ``w = L^{-1} y``.
 
@@ -165,6 +248,10 @@ class _Factor:
     Extending by a block of rows never touches the earlier rows, and no copy of the whole factor
     is made. With a grid attached, ``V = L^{-1} K(X, grid)`` is extended row-wise too, with the
     running column sums ``V^T w`` (posterior mean) and ``sum(V^2, 0)`` (variance reduction).
+    On a tensor grid with the Gaussian kernel ``V`` is stored in the separable basis of
+    :class:`_SeparableGrid` (``V = V_c Phi^T``), which makes the one product with all of ``V``
+    per extension smaller by the ratio of the basis rank to the grid size; the new rows of the
+    grid sums still use the exact kernel rows, so only ``B V`` goes through the basis.
     """
 
     def __init__(self, kind: str, scale: float) -> None:
@@ -177,6 +264,7 @@ class _Factor:
         self.blocks: list[tuple[int, int, np.ndarray, np.ndarray]] = []
         self.grid: np.ndarray | None = None
         self._v: _Growing | None = None
+        self._basis: _SeparableGrid | None = None
         self._gmean = np.empty(0)
         self._gsumsq = np.empty(0)
 
@@ -204,14 +292,8 @@ class _Factor:
             out[start:stop, start:stop] = diag
         return out
 
-    def extend(
-        self, x: np.ndarray, y: np.ndarray, noise: np.ndarray, bt: np.ndarray | None = None
-    ) -> None:
-        """Append observations ``y`` at ``x`` with per-observation noise variances ``noise``.
-
-        ``bt`` is ``L^{-1} K(X, x)`` ``(m, n)`` when the caller already has it (e.g. columns of
-        the grid's ``V`` for points of the grid); otherwise it is solved for.
-        """
+    def extend(self, x: np.ndarray, y: np.ndarray, noise: np.ndarray) -> None:
+        """Append observations ``y`` at ``x`` with per-observation noise variances ``noise``."""
         n = x.shape[0]
         if n == 0:
             return
@@ -219,9 +301,12 @@ class _Factor:
         k22 = self.k(x, x)
         k22[np.diag_indices(n)] += noise
         if m:
-            if bt is None:
-                bt = self.forward_solve(self.k(self.x, x))  # (m, n): L11 B^T = K12
-            b = bt.T
+            # B = L21 (n, m) from L11 B^T = K12
+            if n <= _FEW_RHS:
+                b = forward_rows(self.blocks, self.k(x, self.x))
+            else:
+                b = self.forward_solve(self.k(self.x, x)).T
+            bt = b.T
             s = k22 - b @ bt
             r = y - b @ self.w
         else:
@@ -238,20 +323,26 @@ class _Factor:
         if self._v is not None:
             assert self.grid is not None
             kg = self.k(x, self.grid)
-            if m:
-                kg -= b @ self._v.view  # the one O(n m q) product: all else is O(n q) or O(m^2 n)
-            # V_new = L22^{-1} kg as V_new^T = kg^T L22^{-T}: a right-side solve on (q, n), which
-            # runs faster than the left-side solve on (n, q) with many short columns
-            v2 = dtrsm(1.0, l22, kg.T, side=1, lower=1, trans_a=1).T
+            if self._basis is None:
+                if m:
+                    kg -= b @ self._v.view  # the one O(n m q) product; all else O(n q), O(m^2 n)
+                v2 = stored = _right_solve(l22, kg)
+            else:
+                kc = self._basis.coefficients(x)
+                if m:
+                    bv = b @ self._v.view  # the one O(n m rank) product
+                    kc -= bv
+                    kg -= self._basis.expand(bv)
+                v2, stored = _right_solve(l22, kg), _right_solve(l22, kc)
         # commit (nothing above modified state, so a failure leaves the factor intact)
-        self.blocks.append((m, m + n, np.ascontiguousarray(b), l22))
+        self.blocks.append((m, m + n, np.ascontiguousarray(b), np.ascontiguousarray(l22)))
         self._merge_tail()
         self.x = np.concatenate([self.x, x])
         self.y = np.concatenate([self.y, y])
         self.noise = np.concatenate([self.noise, noise])
         self.w = np.concatenate([self.w, w2])
         if self._v is not None:
-            self._v.append(v2)
+            self._v.append(stored)
             self._gmean += v2.T @ w2
             self._gsumsq += np.einsum("ij,ij->j", v2, v2)
 
@@ -275,35 +366,52 @@ class _Factor:
         var = np.full(q, PRIOR_VARIANCE)
         if self.m == 0:
             return mean, var
+        mean, sumsq = self._sums(points)
+        var -= sumsq
+        return mean, np.maximum(var, 0.0, out=var)
+
+    def _sums(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``V^T w`` and ``sum(V^2, 0)`` for ``V = L^{-1} K(X, points)``, solved in chunks."""
+        q = points.shape[0]
+        mean, sumsq = np.zeros(q), np.zeros(q)
+        if self.m == 0:
+            return mean, sumsq
         # query points in chunks, so that the (m, chunk) solve stays within _CHUNK_ELEMENTS
         chunk = max(1, _CHUNK_ELEMENTS // self.m)
         for lo in range(0, q, chunk):
             v = self.forward_solve(self.k(self.x, points[lo : lo + chunk]))
             mean[lo : lo + chunk] = v.T @ self.w
-            var[lo : lo + chunk] -= np.einsum("ij,ij->j", v, v)
-        return mean, np.maximum(var, 0.0, out=var)
+            sumsq[lo : lo + chunk] = np.einsum("ij,ij->j", v, v)
+        return mean, sumsq
 
-    def attach_grid(self, grid: np.ndarray) -> None:
-        q = grid.shape[0]
-        v = _Growing(q)
+    def attach_grid(self, grid: np.ndarray, separable: bool = True) -> None:
+        """Keep the posterior on ``grid`` up to date; ``separable=False`` always stores ``V``."""
+        basis = _SeparableGrid.build(grid, self.scale) if separable else None
+        if self.kind != "gaussian":
+            basis = None
+        v = _Growing(grid.shape[0] if basis is None else basis.rank)
         if self.m:
-            v.append(self.forward_solve(self.k(self.x, grid)))
+            kz = self.k(self.x, grid) if basis is None else basis.coefficients(self.x)
+            v.append(self.forward_solve(kz))
         self.grid = grid.copy()
         self.grid.setflags(write=False)
-        self._v = v
-        self._gmean = v.view.T @ self.w
-        self._gsumsq = np.einsum("ij,ij->j", v.view, v.view)
-
-    def grid_columns(self, idx: np.ndarray) -> np.ndarray:
-        """``L^{-1} K(X, grid[idx])`` ``(m, len(idx))``: columns of the stored ``V``."""
-        assert self._v is not None
-        return self._v.view[:, idx]
+        self._v, self._basis = v, basis
+        self._gmean, self._gsumsq = self._sums(self.grid)
 
     def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
         if self._v is None:
             raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
         var = PRIOR_VARIANCE - self._gsumsq
         return self._gmean.copy(), np.maximum(var, 0.0, out=var)
+
+
+def _right_solve(l22: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``L22^{-1} rows`` for ``rows`` ``(n, q)``, as the right-side solve ``rows^T L22^{-T}``.
+
+    On ``(q, n)`` with ``q`` large this runs faster than the left-side solve on many short
+    columns.
+    """
+    return dtrsm(1.0, l22, rows.T, side=1, lower=1, trans_a=1).T
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -415,6 +523,15 @@ class GaussianProcess:
     def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and variance ``(q,)`` on the attached grid, equal to ``predict(grid)``."""
         return self._f.grid_mean_variance()
+
+    @property
+    def grid_rank(self) -> int | None:
+        """Floats stored per measurement for the attached grid (``None`` without a grid).
+
+        The grid size, or the rank of the separable basis for the Gaussian kernel on a tensor
+        grid (961 for the unit square at spacing 0.02 and scale 0.04, of 2,500 points).
+        """
+        return None if self._f._v is None else self._f._v.view.shape[1]
 
 
 # ------------------------------------------------------------------------ cells GP
