@@ -262,7 +262,7 @@ def test_separable_basis_holds_every_kernel_row():
     """Left-out part of k(x, grid) for points anywhere (far outside too) is below the tolerance."""
     from swarmcov.estimation import _BASIS_TOL, _SeparableGrid
 
-    basis = _SeparableGrid.build(UNIT_GRID, SCALE)
+    basis = _SeparableGrid.for_rows(UNIT_GRID, SCALE)
     assert basis is not None
     x = np.random.default_rng(3).uniform(-3.0, 4.0, (4000, 2))
     rows = kernel_matrix("gaussian", SCALE, x, UNIT_GRID)
@@ -292,7 +292,7 @@ def test_basis_left_out_when_it_saves_nothing():
     """At a scale far below the spacing every 1-D kernel row is needed: the stored V is used."""
     from swarmcov.estimation import _SeparableGrid
 
-    assert _SeparableGrid.build(UNIT_GRID, 1e-5) is None
+    assert _SeparableGrid.for_rows(UNIT_GRID, 1e-5) is None
 
 
 @pytest.mark.parametrize("n", [1, 3, 4, 5, 16, 31, 33, 64])
@@ -436,6 +436,63 @@ def test_cells_equals_exact_gp_on_snapped_points(kind):
     em, ev = exact.predict(world.centres)
     np.testing.assert_allclose(gm, em, rtol=0, atol=1e-8)
     np.testing.assert_allclose(gv, ev, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize(
+    "world",
+    [World(), World(domain=(0.0, 2.0, 0.0, 1.0), spacing=0.025)],
+    ids=["unit", "2x1"],
+)
+def test_cells_weight_space_equals_grid_covariance_form(world, monkeypatch):
+    """On tensor grids the cells estimator runs in weight space; the grid form is the reference."""
+    from swarmcov.estimation import _SeparableGrid
+
+    rng = np.random.default_rng(31)
+    grid = world.centres
+    fast = CellGaussianProcess()
+    fast.attach_grid(grid)
+    with monkeypatch.context() as m:
+        m.setattr(_SeparableGrid, "for_prior", classmethod(lambda cls, g, scale: None))
+        dense = CellGaussianProcess()
+        dense.attach_grid(grid)
+    assert fast.state_size < len(grid) == dense.state_size
+    hi = np.array([world.domain[1], world.domain[3]])
+    for i in range(30):
+        # a corner revisited every third add, the whole domain otherwise
+        x = (0.2 if i % 3 else 1.0) * hi * rng.random((24, 2))
+        y = field(x) + rng.normal(0.0, np.sqrt(NOISE), len(x))
+        fast.add(x, y)
+        dense.add(x, y)
+    fm, fv = fast.grid_mean_variance()
+    dm, dv = dense.grid_mean_variance()
+    np.testing.assert_allclose(fm, dm, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fv, dv, rtol=0, atol=1e-12)
+    assert fv.min() < 0.05  # the data did inform the posterior
+    if len(grid) <= 2500:
+        np.testing.assert_allclose(fast.covariance_, dense.covariance_, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.diag(fast.covariance_), fv, rtol=0, atol=1e-12)
+    for a, b in zip(fast.predict(QUERY), dense.predict(QUERY), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_cells_prior_factor_reproduces_grid_kernel():
+    from swarmcov.estimation import _SeparableGrid
+
+    grid = World(domain=(0.0, 1.0, 0.0, 0.6), spacing=0.02).centres
+    basis = _SeparableGrid.for_prior(grid, SCALE)
+    assert basis is not None and basis.rank < len(grid)
+    phi = basis.grid_rows(np.arange(len(grid)))
+    k = kernel_matrix("gaussian", SCALE, grid, grid)
+    np.testing.assert_allclose(phi @ phi.T, k, rtol=0, atol=1e-13)
+    c = np.random.default_rng(2).normal(size=(5, basis.rank))
+    np.testing.assert_allclose(basis.expand(c), c @ phi.T, rtol=0, atol=1e-12)
+
+
+def test_cells_dense_form_for_other_kernels_and_grids():
+    for kind, grid in (("exponential", UNIT_GRID), ("gaussian", QUERY)):
+        est = CellGaussianProcess(kernel=kind)
+        est.attach_grid(grid)
+        assert est.state_size == len(grid)
 
 
 def test_cells_memory_is_fixed_by_the_grid():

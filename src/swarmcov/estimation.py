@@ -38,7 +38,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
-from scipy.linalg.blas import dsyrk, dtrsm
+from scipy.linalg.blas import dsymm, dsyrk, dtrsm
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
@@ -69,6 +69,10 @@ _MERGE_ROWS = 1024
 # On a tensor grid with the Gaussian kernel, the grid's kernel columns are kept in a separable
 # basis that leaves out at most this much of any kernel row (Euclidean norm, kernel values <= 1).
 _BASIS_TOL = 1e-14
+
+# The cells estimator's prior on a tensor grid keeps the 1-D eigenvalues above this times the
+# largest (the rest are at the rounding level of the eigendecomposition).
+_EIGEN_TOL = 1e-16
 
 # Extensions by at most this many points solve for L21 with the compiled kernel of _linalg
 # (BLAS's triangular solve is slow on few right-hand sides), larger ones with BLAS.
@@ -171,34 +175,42 @@ class _Growing:
 
 
 class _SeparableGrid:
-    """Kernel rows on a tensor grid in a truncated separable basis (Gaussian kernel only).
+    """Functions on a tensor grid in a separable basis ``Fb (x) Fa`` (Gaussian kernel only).
 
-    The Gaussian kernel factorises, ``k(x, g) = a(x_1)[i] b(x_2)[j]`` for the grid point
-    ``g = (u_i, w_j)`` with ``a(t) = exp(-(t - u)^2 / scale)`` over the grid's distinct
-    ``x_1`` values ``u`` (and ``b`` likewise over ``w``). The 1-D rows ``a(t)``, ``t`` real,
-    lie numerically in a subspace of few dimensions (about 27 of 50 at scale 0.04 and spacing
-    0.02): ``Qa`` is an orthonormal basis of it, from the SVD of ``a(t)`` sampled over every
-    ``t`` where a row is not negligible. A kernel row is then ``kron(Qb^T b, Qa^T a)`` in the
-    basis ``Qb (x) Qa`` of ``ra * rb`` dimensions instead of the grid's ``nx * ny``. The rank is
-    the smallest whose left-out part of any sampled row is at most ``_BASIS_TOL`` (checked on a
-    second sample half a step apart).
+    The Gaussian kernel factorises over the axes: ``k(x, g) = a(x_1)[i] b(x_2)[j]`` for the
+    grid point ``g = (u_i, w_j)``, with ``a(t) = exp(-(t - u)^2 / scale)`` over the grid's
+    distinct first coordinates ``u`` (``b`` likewise over the second ones, ``w``). A grid
+    function with coefficients ``C`` ``(rb, ra)`` is ``(Fb C Fa^T)[j, i]`` at ``g``; the 1-D
+    factors ``Fa`` ``(len(u), ra)`` and ``Fb`` come from one of two constructions:
+
+    - :meth:`for_rows`: orthonormal bases of the span of the 1-D kernel rows ``a(t)`` over all
+      real ``t`` (SVD of ``a(t)`` sampled wherever a row is not negligible), truncated at the
+      smallest rank that leaves out at most ``_BASIS_TOL`` of any sampled row (checked on a
+      second sample half a step apart). A kernel row ``k(x, grid)`` has the coefficients
+      ``kron(Fb^T b, Fa^T a)`` (:meth:`coefficients`). About 31 of 50 dimensions per axis at
+      scale 0.04 and spacing 0.02.
+    - :meth:`for_prior`: ``Fa = Ua Da^{1/2}`` from the eigendecomposition of the 1-D kernel
+      matrix ``Ka`` of the grid's coordinates, keeping eigenvalues above ``_EIGEN_TOL`` times
+      the largest, so that ``K(grid, grid) = Kb (x) Ka`` is ``Phi Phi^T`` with
+      ``Phi = Fb (x) Fa``: the prior of the field on the grid is ``Phi w``, ``w ~ N(0, I)``.
+      About 28 of 50 dimensions per axis at the defaults, 89 of 200.
     """
 
-    def __init__(self, grid: np.ndarray, scale: float, qa: np.ndarray, qb: np.ndarray) -> None:
+    def __init__(self, grid: np.ndarray, scale: float, fa: np.ndarray, fb: np.ndarray) -> None:
         self.scale = scale
         self.u = np.unique(grid[:, 0])
         self.w = np.unique(grid[:, 1])
-        self.qa, self.qb = qa, qb
+        self.fa, self.fb = fa, fb
         self.ia = np.searchsorted(self.u, grid[:, 0])
         self.ib = np.searchsorted(self.w, grid[:, 1])
 
     @property
     def rank(self) -> int:
-        return self.qa.shape[1] * self.qb.shape[1]
+        return self.fa.shape[1] * self.fb.shape[1]
 
-    @classmethod
-    def build(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
-        """The basis for ``grid``, or ``None`` when it is no tensor grid or saves nothing."""
+    @staticmethod
+    def _axes(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The distinct coordinates per axis, or ``None`` when ``grid`` is no tensor grid."""
         u, w = np.unique(grid[:, 0]), np.unique(grid[:, 1])
         q = grid.shape[0]
         if u.size * w.size != q:
@@ -206,13 +218,36 @@ class _SeparableGrid:
         cell = np.searchsorted(w, grid[:, 1]) * u.size + np.searchsorted(u, grid[:, 0])
         if np.unique(cell).size != q:
             return None
-        qa, qb = cls._basis_1d(u, scale), cls._basis_1d(w, scale)
-        if qa.shape[1] == u.size and qb.shape[1] == w.size:
+        return u, w
+
+    @classmethod
+    def for_rows(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
+        """The kernel rows' basis, or ``None`` when ``grid`` is no tensor grid or it saves
+        nothing."""
+        axes = cls._axes(grid)
+        if axes is None:
             return None
-        return cls(grid, scale, qa, qb)
+        u, w = axes
+        fa, fb = cls._rows_1d(u, scale), cls._rows_1d(w, scale)
+        if fa.shape[1] == u.size and fb.shape[1] == w.size:
+            return None
+        return cls(grid, scale, fa, fb)
+
+    @classmethod
+    def for_prior(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
+        """The prior's factors, or ``None`` when ``grid`` is no tensor grid or they save
+        nothing."""
+        axes = cls._axes(grid)
+        if axes is None:
+            return None
+        u, w = axes
+        fa, fb = cls._prior_1d(u, scale), cls._prior_1d(w, scale)
+        if fa.shape[1] * fb.shape[1] >= grid.shape[0]:
+            return None
+        return cls(grid, scale, fa, fb)
 
     @staticmethod
-    def _basis_1d(u: np.ndarray, scale: float) -> np.ndarray:
+    def _rows_1d(u: np.ndarray, scale: float) -> np.ndarray:
         # rows below exp(-40) everywhere lie beyond `reach` of every grid value
         reach = np.sqrt(40.0 * scale)
         step = np.sqrt(scale) / 50.0
@@ -226,17 +261,28 @@ class _SeparableGrid:
         r = int(ok[0]) if ok.size else u.size
         return np.ascontiguousarray(vt[:r].T)
 
+    @staticmethod
+    def _prior_1d(u: np.ndarray, scale: float) -> np.ndarray:
+        lam, vec = np.linalg.eigh(np.exp(-((u[:, None] - u) ** 2) / scale))
+        keep = lam > _EIGEN_TOL * lam[-1]
+        return np.ascontiguousarray(vec[:, keep][:, ::-1] * np.sqrt(lam[keep][::-1]))
+
     def coefficients(self, x: np.ndarray) -> np.ndarray:
-        """Kernel rows ``k(x, grid)`` in the basis, ``(n, rank)``."""
-        ca = np.exp(-((x[:, :1] - self.u) ** 2) / self.scale) @ self.qa
-        cb = np.exp(-((x[:, 1:] - self.w) ** 2) / self.scale) @ self.qb
+        """Kernel rows ``k(x, grid)`` in the rows' basis (:meth:`for_rows`), ``(n, rank)``."""
+        ca = np.exp(-((x[:, :1] - self.u) ** 2) / self.scale) @ self.fa
+        cb = np.exp(-((x[:, 1:] - self.w) ** 2) / self.scale) @ self.fb
         return (cb[:, :, None] * ca[:, None, :]).reshape(x.shape[0], -1)
 
+    def grid_rows(self, idx: np.ndarray) -> np.ndarray:
+        """Rows ``Phi[idx]`` ``(len(idx), rank)`` of ``Phi = Fb (x) Fa`` for grid points ``idx``."""
+        fb, fa = self.fb[self.ib[idx]], self.fa[self.ia[idx]]
+        return (fb[:, :, None] * fa[:, None, :]).reshape(idx.shape[0], -1)
+
     def expand(self, c: np.ndarray) -> np.ndarray:
-        """Values on the grid ``(n, q)`` of the rows ``c`` ``(n, rank)`` in the basis."""
+        """Values on the grid ``(n, q)`` of the rows ``c`` ``(n, rank)``: ``c Phi^T``."""
         n = c.shape[0]
-        c3 = c.reshape(n, self.qb.shape[1], self.qa.shape[1])
-        full = self.qb @ c3 @ self.qa.T  # (n, len(w), len(u))
+        c3 = c.reshape(n, self.fb.shape[1], self.fa.shape[1])
+        full = self.fb @ c3 @ self.fa.T  # (n, len(w), len(u))
         return full[:, self.ib, self.ia]
 
 
@@ -386,7 +432,7 @@ class _Factor:
 
     def attach_grid(self, grid: np.ndarray, separable: bool = True) -> None:
         """Keep the posterior on ``grid`` up to date; ``separable=False`` always stores ``V``."""
-        basis = _SeparableGrid.build(grid, self.scale) if separable else None
+        basis = _SeparableGrid.for_rows(grid, self.scale) if separable else None
         if self.kind != "gaussian":
             basis = None
         v = _Growing(grid.shape[0] if basis is None else basis.rank)
@@ -556,6 +602,15 @@ class CellGaussianProcess:
     agreement to 1e-8). :meth:`predict` at arbitrary points solves the system of the visited
     grid points once per change of data (``O(c^3)`` for ``c`` visited points).
 
+    For the Gaussian kernel on a tensor grid (``World.centres``) the posterior is kept in weight
+    space instead: the prior on the grid is ``Phi w`` with ``w ~ N(0, I)`` and ``Phi`` the
+    separable factor of :meth:`_SeparableGrid.for_prior` (``K(grid, grid) = Phi Phi^T`` to
+    rounding), and the same Kalman update runs on ``N(mu_w, Sigma_w)`` with ``H = Phi[c]``.
+    The grid's mean and variance are updated alongside (``Phi`` times the update, applied axis
+    by axis). An add then costs ``O(k r^2)`` and memory is ``r^2`` floats for the ``r`` basis
+    dimensions: ``r`` = 784 for 2,500 cells, 2,304 for 10,000 and 7,921 for 40,000 at scale
+    0.04 and spacing 0.02.
+
     Parameters are those of :class:`GaussianProcess`. :meth:`attach_grid` must be called before
     :meth:`add`.
     """
@@ -574,6 +629,11 @@ class CellGaussianProcess:
         self._sums = np.zeros(0)
         self._n = 0
         self._predictor: tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # weight-space form (tensor grid, Gaussian kernel): Sigma_w in _sigma, mean of w, and
+        # the grid's variance (the grid's mean stays in _mu)
+        self._basis: _SeparableGrid | None = None
+        self._mu_w = np.empty(0)
+        self._var = np.empty(0)
 
     def __repr__(self) -> str:
         return (
@@ -606,7 +666,16 @@ class CellGaussianProcess:
     def covariance_(self) -> np.ndarray:
         """Posterior covariance on the grid, ``(q, q)``, assembled as a new symmetric array."""
         low = np.tril(self._sigma)
-        return low + np.tril(low, -1).T
+        full = low + np.tril(low, -1).T
+        if self._basis is None:
+            return full
+        phi = self._basis.grid_rows(np.arange(len(self._mu)))
+        return phi @ full @ phi.T
+
+    @property
+    def state_size(self) -> int:
+        """Dimension of the Gaussian kept: the number of grid points, or of the basis."""
+        return self._sigma.shape[0]
 
     def snap(self, points: np.ndarray) -> np.ndarray:
         """Index into the grid of the grid point nearest to each of ``points`` ``(m, 2)``."""
@@ -630,9 +699,17 @@ class CellGaussianProcess:
         self._grid = g.copy()
         self._grid.setflags(write=False)
         self._tree = cKDTree(self._grid)
-        # the prior covariance is symmetric: its transpose is the Fortran-ordered array that
-        # the in-place symmetric update needs, without a copy of q^2 floats
-        self._sigma = _kernel(self.kernel, self.scale, g, g).T
+        basis = _SeparableGrid.for_prior(g, self.scale) if self.kernel == "gaussian" else None
+        self._basis = basis
+        if basis is None:
+            # the prior covariance is symmetric: its transpose is the Fortran-ordered array
+            # that the in-place symmetric update needs, without a copy of q^2 floats
+            self._sigma = _kernel(self.kernel, self.scale, g, g).T
+        else:
+            self._sigma = np.eye(basis.rank, order="F")
+            self._mu_w = np.zeros(basis.rank)
+            # the prior variance itself (diag(Phi Phi^T) differs from it by rounding)
+            self._var = np.full(q, PRIOR_VARIANCE)
         self._mu = np.zeros(q)
         self._rows = np.arange(q, dtype=np.intp)[:, None]
         self._counts = np.zeros(q, dtype=np.int64)
@@ -657,26 +734,54 @@ class CellGaussianProcess:
         idx = self.snap(pts)
         cells, inverse, count = np.unique(idx, return_inverse=True, return_counts=True)
         total = np.bincount(inverse, weights=vals, minlength=cells.shape[0])
-        g = self._columns(cells)  # (q, k)
-        s = g[cells]
-        s[np.diag_indices_from(s)] += self.noise_variance / count
+        if self._basis is not None:
+            self._add_weights(cells, count, total)
+        else:
+            self._add_cells(cells, count, total)
+        np.add.at(self._counts, cells, count)
+        np.add.at(self._sums, cells, total)
+        self._n += pts.shape[0]
+        self._predictor = None
+
+    def _cholesky(self, s: np.ndarray) -> np.ndarray:
         try:
-            ls = cholesky(s, lower=True, check_finite=False)
+            return cholesky(s, lower=True, check_finite=False)
         except np.linalg.LinAlgError as exc:
             raise np.linalg.LinAlgError(
                 "estimation: the posterior covariance of the measured cells is numerically "
                 "singular; increase noise_variance"
             ) from exc
+
+    def _add_weights(self, cells: np.ndarray, count: np.ndarray, total: np.ndarray) -> None:
+        """The Kalman update in weight space: ``H = Phi[cells]``, ``G = Sigma_w H^T``."""
+        assert self._basis is not None
+        h = self._basis.grid_rows(cells)  # (k, r)
+        g = dsymm(1.0, self._sigma, h.T, side=0, lower=1)  # (r, k)
+        s = h @ g
+        s[np.diag_indices_from(s)] += self.noise_variance / count
+        ls = self._cholesky(s)
+        ht = solve_triangular(ls, g.T, lower=True, check_finite=False)  # (k, r): Sigma_w -= ht^T ht
+        r = solve_triangular(ls, total / count - h @ self._mu_w, lower=True, check_finite=False)
+        on_grid = self._basis.expand(ht)  # (k, q): ht Phi^T
+        # commit: nothing above modified state, so a failure leaves the posterior intact
+        self._mu_w += ht.T @ r
+        self._mu += on_grid.T @ r
+        self._var -= np.einsum("ij,ij->j", on_grid, on_grid)
+        out = dsyrk(-1.0, ht.T, beta=1.0, c=self._sigma, lower=1, overwrite_c=1)
+        assert out is self._sigma or np.shares_memory(out, self._sigma)
+
+    def _add_cells(self, cells: np.ndarray, count: np.ndarray, total: np.ndarray) -> None:
+        """The Kalman update on the grid's covariance."""
+        g = self._columns(cells)  # (q, k)
+        s = g[cells]
+        s[np.diag_indices_from(s)] += self.noise_variance / count
+        ls = self._cholesky(s)
         ht = solve_triangular(ls, g.T, lower=True, check_finite=False)  # (k, q) = H^T
         r = solve_triangular(ls, total / count - self._mu[cells], lower=True, check_finite=False)
         # commit: nothing above modified state, so a failure leaves the posterior intact
         self._mu += ht.T @ r
         out = dsyrk(-1.0, ht.T, beta=1.0, c=self._sigma, lower=1, overwrite_c=1)
         assert out is self._sigma or np.shares_memory(out, self._sigma)
-        np.add.at(self._counts, cells, count)
-        np.add.at(self._sums, cells, total)
-        self._n += pts.shape[0]
-        self._predictor = None
 
     def _factor(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if self._predictor is None:
@@ -716,7 +821,7 @@ class CellGaussianProcess:
         """Posterior mean and variance ``(q,)`` on the attached grid."""
         if self._grid is None:
             raise RuntimeError("estimation: no grid attached; call attach_grid(grid) first")
-        var = np.diagonal(self._sigma).copy()
+        var = np.diagonal(self._sigma).copy() if self._basis is None else self._var.copy()
         return self._mu.copy(), np.maximum(var, 0.0, out=var)
 
 
