@@ -835,8 +835,9 @@ class AutoGaussianProcess:
     GP on the measurements snapped to the grid), and the exact estimator is dropped. The cells
     estimator is fed from the first measurement, so the switch itself costs nothing; until then
     each add costs both estimators'. Beyond the switch point the exact GP's memory (``m q``
-    floats for the grid posterior, ``m^2 / 2`` for the factor) would exceed the cells estimator's
-    fixed ``q^2``, and its cost per add keeps growing with ``m`` while the cells one does not.
+    floats for the grid posterior, or ``m`` times the basis rank; ``m^2 / 2`` for the factor)
+    keeps growing past the cells estimator's fixed state (``q^2`` floats, or ``r^2`` in weight
+    space), and so does its cost per add, while the cells one does not.
 
     The switch changes the model from raw to snapped positions: the posterior moves by the
     effect of moving each measurement to its cell centre (at most half a cell), which
