@@ -4,10 +4,12 @@ uniform-grid neighbour search and the whole step in one call (:func:`navigate_st
 All kernels live in this one file: numba's on-disk cache is invalidated by changes to the file
 of the cached function only, so a kernel calling kernels of another file could be loaded stale.
 
-Cones are stored in flat per-robot buffers. Each region is described by an apex ``a`` and two
-unit side directions ``s1`` (right side) and ``s2`` (left side); a velocity ``v`` lies strictly
-inside when ``det(s1, v - a) > 0`` and ``det(s2, v - a) < 0``. A half-plane is the degenerate
-cone ``s2 = -s1``. For the time-to-collision of the fallback each region also keeps a ``kind``:
+Regions are the columns of one per-robot buffer (one row per quantity, so that loops over the
+regions read contiguous memory and vectorise; one array also keeps the cost of passing buffers
+between compiled functions low). Each region is described by an apex ``a`` and two unit side
+directions ``s1`` (right side) and ``s2`` (left side); a velocity ``v`` lies strictly inside when
+``det(s1, v - a) > 0`` and ``det(s2, v - a) < 0``. A half-plane is the degenerate cone
+``s2 = -s1``. For the time-to-collision of the fallback each region also keeps a ``kind``:
 
 - ``CONE``: ray from the origin with direction ``v - a`` against the disc of centre ``cen`` and
   radius ``rad`` (inside the cone exactly when the ray hits the disc);
@@ -48,6 +50,20 @@ _HORIZON_TOL = 1e-9
 # Relative margin of the bounds that drop a side from the pairwise intersections (the
 # intersections and their distances are rounded).
 _BOUND_TOL = 1e-9
+# Region buffers are padded to a multiple of this many regions (with empty ones), so that the
+# branch-free validity test runs in whole vector lanes.
+_PAD = 4
+# Rows of the region buffer (one column per region): apex, right side, left side, centre
+# (or wall normal), radius (or wall gap), time horizon, kind.
+_AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND = range(11)
+_NREG = 11
+# Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound)
+# and candidates (point, squared distance to v_des); of the integer one: kept sides' cones,
+# candidates' regions.
+_LX, _LY, _LAX, _LAY, _LB, _CX, _CY, _CD = range(8)
+_NWORK = 8
+_LC, _CE, _CF = range(3)
+_NIWORK = 3
 # Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
 # no "nnan"/"ninf": infinities mark "no collision" and "nothing found yet".
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -95,88 +111,60 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def _valid(cx, cy, e1, e2, k, apex, s1, s2, cen, rad, hor):
-    """True when ``(cx, cy)`` lies in no region but ``e1``, ``e2``. A region with a finite
-    time horizon ``hor`` only counts collisions within it (truncated cone)."""
-    for j in range(k):
-        if j == e1 or j == e2:
-            continue
-        px = cx - apex[j, 0]
-        py = cy - apex[j, 1]
-        if _det(s2[j, 0], s2[j, 1], px, py) < 0.0 and _det(s1[j, 0], s1[j, 1], px, py) > 0.0:
-            if hor[j] < np.inf:
-                ux = cen[j, 0]
-                uy = cen[j, 1]
-                wu = px * ux + py * uy
-                cc = ux * ux + uy * uy - rad[j] * rad[j]
-                disc = wu * wu - (px * px + py * py) * cc
-                if wu > 0.0 and cc > 0.0 and disc >= 0.0:
-                    if cc >= hor[j] * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(disc)):
-                        continue
-            return False
-    return True
-
-
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def _inverse_collision_times(vx, vy, k, apex, cen, rad, kind, out):
-    """``out[q] = 1 / tc(v_q)``: inverse of the earliest collision time of velocity
-    ``(vx[q], vy[q])`` over the ``k`` regions (0: never; ``inf``: in contact and approaching).
+def _inverse_collision_times(buf, row, nq, k, reg):
+    """``buf[row + 2, q] = 1 / tc(v_q)`` for ``q < nq``: inverse of the earliest collision
+    time of velocity ``v_q = (buf[row, q], buf[row + 1, q])`` over the ``k`` regions ``reg``
+    (0: never; ``inf``: in contact and approaching).
 
     Inverse times need no division per velocity, and the loops vectorise.
     """
-    nq = vx.shape[0]
     for q in range(nq):
-        out[q] = 0.0
+        buf[row + 2, q] = 0.0
     for j in range(k):
-        ux = cen[j, 0]
-        uy = cen[j, 1]
-        if kind[j] == WALL:
-            inv_gap = 1.0 / rad[j] if rad[j] > 0.0 else np.inf
+        ux = reg[_UX, j]
+        uy = reg[_UY, j]
+        rj = reg[_RAD, j]
+        if reg[_KIND, j] == WALL:
+            inv_gap = 1.0 / rj if rj > 0.0 else np.inf
             for q in range(nq):
-                vn = vx[q] * ux + vy[q] * uy
-                out[q] = max(out[q], vn * inv_gap if vn > 0.0 else 0.0)
+                vn = buf[row, q] * ux + buf[row + 1, q] * uy
+                buf[row + 2, q] = max(buf[row + 2, q], vn * inv_gap if vn > 0.0 else 0.0)
             continue
-        ax = apex[j, 0]
-        ay = apex[j, 1]
-        cc = ux * ux + uy * uy - rad[j] * rad[j]
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
+        cc = ux * ux + uy * uy - rj * rj
         inv_cc = 1.0 / cc if cc > 0.0 else np.inf
         cc = max(cc, 0.0)
         for q in range(nq):
-            wx = vx[q] - ax
-            wy = vy[q] - ay
+            wx = buf[row, q] - ax
+            wy = buf[row + 1, q] - ay
             wu = wx * ux + wy * uy
             disc = wu * wu - (wx * wx + wy * wy) * cc
             # 1 / t = (wu + sqrt(disc)) / cc for the smaller root t = cc / (wu + sqrt(disc))
             inv = (wu + math.sqrt(max(disc, 0.0))) * inv_cc
-            out[q] = max(out[q], inv if (wu > 0.0) & (disc >= 0.0) else 0.0)
+            buf[row + 2, q] = max(buf[row + 2, q], inv if (wu > 0.0) & (disc >= 0.0) else 0.0)
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
+def _put_region(reg, k, ax, ay, s1x, s1y, s2x, s2y, ux, uy, rad, hor, kind):
+    reg[_AX, k] = ax
+    reg[_AY, k] = ay
+    reg[_S1X, k] = s1x
+    reg[_S1Y, k] = s1y
+    reg[_S2X, k] = s2x
+    reg[_S2Y, k] = s2y
+    reg[_UX, k] = ux
+    reg[_UY, k] = uy
+    reg[_RAD, k] = rad
+    reg[_HOR, k] = hor
+    reg[_KIND, k] = kind
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def build_regions(
-    i,
-    p,
-    v,
-    nbr,
-    nn,
-    obs,
-    dom,
-    has_dom,
-    r,
-    c,
-    pad,
-    dt,
-    tau_r,
-    tau_o,
-    apex,
-    s1,
-    s2,
-    cen,
-    rad,
-    kind,
-    hor,
-):
+def build_regions(i, p, v, nbr, nn, obs, dom, has_dom, r, c, pad, dt, tau_r, tau_o, reg):
     """Regions of robot ``i`` (neighbours ``nbr[:nn]``, obstacles, walls) written into the
-    buffers; returns their number ``k``."""
+    columns of ``reg`` (rows ``_AX`` ... ``_KIND``), padded with empty regions to a multiple of
+    ``_PAD`` columns; returns their number ``k``."""
     m = obs.shape[0]
     r_rr = 2.0 * r + 2.0 * c + pad
     k = 0
@@ -190,33 +178,18 @@ def build_regions(
         ux = p[j, 0] - pix
         uy = p[j, 1] - piy
         dist = math.sqrt(ux * ux + uy * uy)
-        cen[k, 0] = ux
-        cen[k, 1] = uy
         made = False
         if dist > r_rr:
             a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, r_rr)
             if sin2 > _MIN_CONE_SIN:
                 ax, ay = hrvo_apex(vix, viy, v[j, 0], v[j, 1], ux, uy, a1x, a1y, a2x, a2y, sin2)
-                apex[k, 0] = ax
-                apex[k, 1] = ay
-                s1[k, 0] = a1x
-                s1[k, 1] = a1y
-                s2[k, 0] = a2x
-                s2[k, 1] = a2y
-                rad[k] = r_rr
-                kind[k] = CONE
-                hor[k] = tau_r
+                _put_region(reg, k, ax, ay, a1x, a1y, a2x, a2y, ux, uy, r_rr, tau_r, CONE)
                 made = True
         if not made:
-            apex[k, 0] = 0.5 * (vix + v[j, 0])
-            apex[k, 1] = 0.5 * (viy + v[j, 1])
-            s1[k, 0] = uy / dist
-            s1[k, 1] = -ux / dist
-            s2[k, 0] = -uy / dist
-            s2[k, 1] = ux / dist
-            rad[k] = 2.0 * r
-            kind[k] = DISC
-            hor[k] = np.inf
+            _put_region(
+                reg, k, 0.5 * (vix + v[j, 0]), 0.5 * (viy + v[j, 1]),
+                uy / dist, -ux / dist, -uy / dist, ux / dist, ux, uy, 2.0 * r, np.inf, DISC,
+            )  # fmt: skip
         k += 1
     # ---- static obstacles: VO with apex 0
     for o in range(m):
@@ -224,30 +197,17 @@ def build_regions(
         uy = obs[o, 1] - piy
         big = r + obs[o, 2] + c + pad
         dist = math.sqrt(ux * ux + uy * uy)
-        cen[k, 0] = ux
-        cen[k, 1] = uy
-        apex[k, 0] = 0.0
-        apex[k, 1] = 0.0
         made = False
         if dist > big:
             a1x, a1y, a2x, a2y, sin2 = cone_sides(ux, uy, big)
             if sin2 > _MIN_CONE_SIN:
-                s1[k, 0] = a1x
-                s1[k, 1] = a1y
-                s2[k, 0] = a2x
-                s2[k, 1] = a2y
-                rad[k] = big
-                kind[k] = CONE
-                hor[k] = tau_o
+                _put_region(reg, k, 0.0, 0.0, a1x, a1y, a2x, a2y, ux, uy, big, tau_o, CONE)
                 made = True
         if not made:
-            s1[k, 0] = uy / dist
-            s1[k, 1] = -ux / dist
-            s2[k, 0] = -uy / dist
-            s2[k, 1] = ux / dist
-            rad[k] = r + obs[o, 2]
-            kind[k] = DISC
-            hor[k] = np.inf
+            _put_region(
+                reg, k, 0.0, 0.0, uy / dist, -ux / dist, -uy / dist, ux / dist, ux, uy,
+                r + obs[o, 2], np.inf, DISC,
+            )  # fmt: skip
         k += 1
     # ---- domain walls: forbid v . n_out > max(gap, 0) / dt
     if has_dom:
@@ -262,58 +222,204 @@ def build_regions(
                 nx, ny, gap = 0.0, 1.0, dom[3] - piy
             gap = gap - r - c - pad
             b = max(gap, 0.0) / dt
-            apex[k, 0] = b * nx
-            apex[k, 1] = b * ny
-            s1[k, 0] = ny
-            s1[k, 1] = -nx
-            s2[k, 0] = -ny
-            s2[k, 1] = nx
-            cen[k, 0] = nx
-            cen[k, 1] = ny
-            rad[k] = gap
-            kind[k] = WALL
-            hor[k] = np.inf
+            _put_region(reg, k, b * nx, b * ny, ny, -nx, -ny, nx, nx, ny, gap, np.inf, WALL)
             k += 1
+    # ---- padding: equal sides, so that no point is strictly inside
+    for j in range(k, (k + _PAD - 1) // _PAD * _PAD):
+        _put_region(reg, j, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, np.inf, DISC)
     return k
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
-def choose_velocity(
-    pref_x,
-    pref_y,
-    k,
-    apex,
-    s1,
-    s2,
-    cen,
-    rad,
-    kind,
-    hor,
-    vmax,
-    w,
-    cand_x,
-    cand_y,
-    inv_tc,
-    work,
-    icone,
-):
-    """HRVO choice (eq. 18-19) with the penalty fallback (eq. 20-21) among ``k`` regions.
+def _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork):
+    """Candidates of eq. 18-19 that involve one region, in the order they are tried: the
+    projections of ``v_des`` on every side, on every truncated cone's cap, and the sides'
+    intersections with the speed circle. Written to ``work[_CX]``, ``work[_CY]`` (the point),
+    ``work[_CD]`` (its squared distance to ``v_des``), ``iwork[_CE]`` and ``iwork[_CF]`` (both
+    the region it lies on, -1: none); returns their number."""
+    m = 0
+    # projections of v_des on each side
+    for j in range(k):
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
+        qx = vdx - ax
+        qy = vdy - ay
+        for side in range(2):
+            if side == 0:
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
+                dot = qx * sx + qy * sy
+                inner = _det(sx, sy, qx, qy) > 0.0
+            else:
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
+                dot = qx * sx + qy * sy
+                inner = _det(sx, sy, qx, qy) < 0.0
+            px = ax + dot * sx
+            py = ay + dot * sy
+            work[_CX, m] = px
+            work[_CY, m] = py
+            work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+            iwork[_CE, m] = j
+            iwork[_CF, m] = j
+            m += (dot > 0.0) & inner & (px * px + py * py <= vmax2)
+    # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
+    for j in range(k):
+        hj = reg[_HOR, j]
+        if hj == np.inf:
+            continue
+        qx = reg[_AX, j] + reg[_UX, j] / hj
+        qy = reg[_AY, j] + reg[_UY, j] / hj
+        lx0 = vdx - qx
+        ly0 = vdy - qy
+        ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
+        if ln == 0.0:
+            continue
+        rho = reg[_RAD, j] / hj
+        px = qx + rho * lx0 / ln
+        py = qy + rho * ly0 / ln
+        work[_CX, m] = px
+        work[_CY, m] = py
+        work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+        iwork[_CE, m] = -1
+        iwork[_CF, m] = -1
+        m += px * px + py * py <= vmax2
+    # sides against the speed circle
+    for j in range(k):
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
+        for side in range(2):
+            if side == 0:
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
+            else:
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
+            dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
+            if dsc <= 0.0:
+                continue
+            root = math.sqrt(dsc)
+            base = -(ax * sx + ay * sy)
+            for sign in range(2):
+                t = base + root if sign == 0 else base - root
+                px = ax + t * sx
+                py = ay + t * sy
+                work[_CX, m] = px
+                work[_CY, m] = py
+                work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+                iwork[_CE, m] = j
+                iwork[_CF, m] = j
+                m += t >= 0.0
+    return m
 
-    ``cand_x``, ``cand_y`` hold ``v_max`` times the fallback samples from index 1 on;
-    ``work`` is a ``(8, 2 * cap)`` scratch buffer, ``icone`` an integer ``(2 * cap,)`` one.
-    Returns ``(vx, vy, fell_back)``.
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
+    """Sides that can hold an intersection nearer to ``v_des`` than ``best``, in their order,
+    written to ``work[_LX]`` ... ``work[_LB]`` (direction, apex, lower bound of the squared
+    distance) and ``iwork[_LC]`` (cone); returns their number.
+
+    A side can only give a candidate better than the best so far if it enters the speed disc
+    and its nearest point to ``v_des`` is nearer than the best (every intersection lies on
+    it); the bounds have a margin for rounding."""
+    na = 0
+    for j in range(k):
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
+        slack = _BOUND_TOL * (ax * ax + ay * ay + vmax2)
+        qx = vdx - ax
+        qy = vdy - ay
+        for side in range(2):
+            if side == 0:
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
+            else:
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
+            t = max(-(ax * sx + ay * sy), 0.0)
+            if (ax + t * sx) ** 2 + (ay + t * sy) ** 2 > vmax2 + slack:
+                continue  # the ray misses the speed disc
+            t = max(qx * sx + qy * sy, 0.0)
+            lb = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
+            lbm = lb - slack - _BOUND_TOL * lb
+            if lbm > best:
+                continue
+            work[_LX, na] = sx
+            work[_LY, na] = sy
+            work[_LAX, na] = ax
+            work[_LAY, na] = ay
+            work[_LB, na] = lbm
+            iwork[_LC, na] = j
+            na += 1
+    return na
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
+    """Intersections of kept sides ``ia, ia + 1, ...`` with the later kept sides of other
+    cones that lie in the speed disc and nearer to ``v_des`` than ``best``, in their order,
+    written as in :func:`_single_candidates` (``iwork[_CE]``, ``iwork[_CF]``: the two cones).
+    Stops before a row that might not fit; returns ``(number written, next ia)``."""
+    cap = work.shape[1]
+    m = 0
+    while ia < na - 1:
+        if m + na > cap:
+            break
+        if work[_LB, ia] > best:
+            ia += 1
+            continue
+        ca = iwork[_LC, ia]
+        ax = work[_LAX, ia]
+        ay = work[_LAY, ia]
+        ex = work[_LX, ia]
+        ey = work[_LY, ia]
+        lo2 = ia + 1
+        if iwork[_LC, lo2] == ca:
+            lo2 += 1
+        for ib in range(lo2, na):
+            fx = work[_LX, ib]
+            fy = work[_LY, ib]
+            d = ex * fy - ey * fx
+            dax = work[_LAX, ib] - ax
+            day = work[_LAY, ib] - ay
+            sn = dax * fy - day * fx
+            tn = dax * ey - day * ex
+            ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
+            sv = sn / d if d != 0.0 else 0.0
+            px = ax + sv * ex
+            py = ay + sv * ey
+            dd = (px - vdx) ** 2 + (py - vdy) ** 2
+            work[_CX, m] = px
+            work[_CY, m] = py
+            work[_CD, m] = dd
+            iwork[_CE, m] = ca
+            iwork[_CF, m] = iwork[_LC, ib]
+            m += ok & (px * px + py * py <= vmax2) & (dd < best)
+        ia += 1
+    return m, ia
+
+
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
+def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
+    """HRVO choice (eq. 18-19) with the penalty fallback (eq. 20-21) among the ``k`` regions
+    ``reg`` (as written by :func:`build_regions`). Returns ``(vx, vy, fell_back)``.
+
+    ``samp`` ``(3, ns + 1)`` holds ``v_max`` times the fallback samples from column 1 on (rows
+    x, y) and scratch; ``work`` (float) and ``iwork`` (integer) are scratch buffers from
+    :func:`region_buffers`.
+
+    The chosen velocity is the nearest free candidate to ``v_des`` (of equally near ones,
+    the first generated). Candidates are generated in batches, in a fixed order; each one
+    nearer than the best so far is tested against all regions at once, without branches
+    (the loop vectorises).
     """
-    ns = cand_x.shape[0] - 1
+    ns = samp.shape[1] - 1
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
-    lx = work[0]
-    ly = work[1]
-    lax = work[2]
-    lay = work[3]
-    pd = work[4]
-    pcx = work[5]
-    pcy = work[6]
-    lbound = work[7]
-    lcone = icone
+    kp = (k + _PAD - 1) // _PAD * _PAD
+    trunc = False
+    for j in range(k):
+        if reg[_HOR, j] < np.inf:
+            trunc = True
     vdx = pref_x
     vdy = pref_y
     fell = False
@@ -326,221 +432,127 @@ def choose_velocity(
     best = np.inf
     bx = 0.0
     by = 0.0
-    if _valid(vdx, vdy, -1, -1, k, apex, s1, s2, cen, rad, hor):
-        best = 0.0
-        bx = vdx
-        by = vdy
-    if best > 0.0:
-        # projections of v_des on each side
-        for j in range(k):
-            qx = vdx - apex[j, 0]
-            qy = vdy - apex[j, 1]
-            for side in range(2):
-                if side == 0:
-                    sx = s1[j, 0]
-                    sy = s1[j, 1]
-                    dot = qx * sx + qy * sy
-                    inner = _det(sx, sy, qx, qy) > 0.0
-                else:
-                    sx = s2[j, 0]
-                    sy = s2[j, 1]
-                    dot = qx * sx + qy * sy
-                    inner = _det(sx, sy, qx, qy) < 0.0
-                if dot > 0.0 and inner:
-                    cx = apex[j, 0] + dot * sx
-                    cy = apex[j, 1] + dot * sy
-                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                    if (
-                        dd < best
-                        and cx * cx + cy * cy <= vmax2
-                        and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor)
-                    ):
-                        best = dd
-                        bx = cx
-                        by = cy
-        # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
-        for j in range(k):
-            if hor[j] == np.inf:
+    # batches: 0 = v_des itself, 1 = single-region candidates, 2... = pair intersections
+    batch = 0
+    ia = 0
+    na = 0
+    while True:
+        if batch == 0:
+            work[_CX, 0] = vdx
+            work[_CY, 0] = vdy
+            work[_CD, 0] = 0.0
+            iwork[_CE, 0] = -1
+            iwork[_CF, 0] = -1
+            m = 1
+        elif batch == 1:
+            m = _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork)
+        else:
+            if batch == 2:
+                na = _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork)
+            if ia >= na - 1:
+                break
+            m, ia = _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork)
+        batch += 1
+        for q in range(m):
+            if not work[_CD, q] < best:
                 continue
-            qx = apex[j, 0] + cen[j, 0] / hor[j]
-            qy = apex[j, 1] + cen[j, 1] / hor[j]
-            lx0 = vdx - qx
-            ly0 = vdy - qy
-            ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
-            if ln == 0.0:
-                continue
-            rho = rad[j] / hor[j]
-            cx = qx + rho * lx0 / ln
-            cy = qy + rho * ly0 / ln
-            dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-            if (
-                dd < best
-                and cx * cx + cy * cy <= vmax2
-                and _valid(cx, cy, -1, -1, k, apex, s1, s2, cen, rad, hor)
-            ):
-                best = dd
+            cx = work[_CX, q]
+            cy = work[_CY, q]
+            e1 = iwork[_CE, q]
+            e2 = iwork[_CF, q]
+            # number of regions but e1, e2 holding (cx, cy) strictly inside
+            hit = 0
+            if trunc:
+                for j in range(kp):
+                    px = cx - reg[_AX, j]
+                    py = cy - reg[_AY, j]
+                    inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                        _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                    )
+                    # a truncated cone only counts collisions within its horizon
+                    ux = reg[_UX, j]
+                    uy = reg[_UY, j]
+                    hj = reg[_HOR, j]
+                    wu = px * ux + py * uy
+                    cc = ux * ux + uy * uy - reg[_RAD, j] * reg[_RAD, j]
+                    disc = wu * wu - (px * px + py * py) * cc
+                    late = (
+                        (hj < np.inf)
+                        & (wu > 0.0)
+                        & (cc > 0.0)
+                        & (disc >= 0.0)
+                        & (cc >= hj * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(max(disc, 0.0))))
+                    )
+                    hit += 1 if inside & (not late) & (j != e1) & (j != e2) else 0
+            else:
+                for j in range(kp):
+                    px = cx - reg[_AX, j]
+                    py = cy - reg[_AY, j]
+                    inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                        _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                    )
+                    hit += 1 if inside & (j != e1) & (j != e2) else 0
+            if hit == 0:
+                best = work[_CD, q]
                 bx = cx
                 by = cy
-        # sides against the speed circle
-        for j in range(k):
-            ax = apex[j, 0]
-            ay = apex[j, 1]
-            for side in range(2):
-                if side == 0:
-                    sx = s1[j, 0]
-                    sy = s1[j, 1]
-                else:
-                    sx = s2[j, 0]
-                    sy = s2[j, 1]
-                dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
-                if dsc <= 0.0:
-                    continue
-                root = math.sqrt(dsc)
-                base = -(ax * sx + ay * sy)
-                for sign in range(2):
-                    t = base + root if sign == 0 else base - root
-                    if t < 0.0:
-                        continue
-                    cx = ax + t * sx
-                    cy = ay + t * sy
-                    dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                    if dd < best and _valid(cx, cy, j, j, k, apex, s1, s2, cen, rad, hor):
-                        best = dd
-                        bx = cx
-                        by = cy
-        # sides against each other. A side can only give a candidate better than the best
-        # so far if it enters the speed disc and its nearest point to v_des is nearer than the
-        # best (every intersection lies on it): the other sides are dropped first (with a
-        # margin for rounding), the rest are kept in their order, so the candidates come in
-        # the same order as over all sides. A branch-free (vectorisable) pass over the kept
-        # sides of later cones gives each intersection's distance to v_des (inf when the rays
-        # do not meet inside the speed disc); only those nearer than the best are validated.
-        na = 0
-        for j in range(k):
-            ax = apex[j, 0]
-            ay = apex[j, 1]
-            slack = _BOUND_TOL * (ax * ax + ay * ay + vmax * vmax)
-            qx = vdx - ax
-            qy = vdy - ay
-            for side in range(2):
-                if side == 0:
-                    sx = s1[j, 0]
-                    sy = s1[j, 1]
-                else:
-                    sx = s2[j, 0]
-                    sy = s2[j, 1]
-                t = max(-(ax * sx + ay * sy), 0.0)
-                if (ax + t * sx) ** 2 + (ay + t * sy) ** 2 > vmax2 + slack:
-                    continue  # the ray misses the speed disc
-                t = max(qx * sx + qy * sy, 0.0)
-                lb = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
-                lbm = lb - slack - _BOUND_TOL * lb
-                if lbm > best:
-                    continue
-                lx[na] = sx
-                ly[na] = sy
-                lax[na] = ax
-                lay[na] = ay
-                lcone[na] = j
-                lbound[na] = lbm
-                na += 1
-        for ia in range(na - 1):
-            if lbound[ia] > best:
-                continue  # the best improved since this side was kept
-            ca = lcone[ia]
-            ax = lax[ia]
-            ay = lay[ia]
-            ex = lx[ia]
-            ey = ly[ia]
-            lo2 = ia + 1
-            if lcone[lo2] == ca:
-                lo2 += 1
-            for ib in range(lo2, na):
-                fx = lx[ib]
-                fy = ly[ib]
-                d = ex * fy - ey * fx
-                dax = lax[ib] - ax
-                day = lay[ib] - ay
-                sn = dax * fy - day * fx
-                tn = dax * ey - day * ex
-                ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
-                sv = sn / d if d != 0.0 else 0.0
-                cx = ax + sv * ex
-                cy = ay + sv * ey
-                ok = ok & (cx * cx + cy * cy <= vmax2)
-                dd = (cx - vdx) ** 2 + (cy - vdy) ** 2
-                pd[ib] = dd if ok else np.inf
-                pcx[ib] = cx
-                pcy[ib] = cy
-            for ib in range(lo2, na):
-                if pd[ib] < best and _valid(
-                    pcx[ib], pcy[ib], ca, lcone[ib], k, apex, s1, s2, cen, rad, hor
-                ):
-                    best = pd[ib]
-                    bx = pcx[ib]
-                    by = pcy[ib]
+        if best == 0.0:
+            break
     if best == np.inf:
         # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
         # velocities; standstill (bx, by = 0) if every one collides at once
         fell = True
-        cand_x[0] = vdx
-        cand_y[0] = vdy
+        samp[0, 0] = vdx
+        samp[1, 0] = vdy
         # v_des and the standstill first: their least penalty bounds the rest, and a sample
         # whose distance to v_des alone exceeds it cannot win (the collision term is >= 0);
         # the others are gathered in their order, so ties go to the same sample
         n1 = min(2, ns + 1)
-        _inverse_collision_times(cand_x[:n1], cand_y[:n1], k, apex, cen, rad, kind, inv_tc[:n1])
+        _inverse_collision_times(samp, 0, n1, k, reg)
         bestp = np.inf
         for q in range(n1):
-            if inv_tc[q] == np.inf:
+            if samp[2, q] == np.inf:
                 continue
-            pen = w * inv_tc[q] + math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2)
+            pen = w * samp[2, q] + math.sqrt((samp[0, q] - vdx) ** 2 + (samp[1, q] - vdy) ** 2)
             if pen < bestp:
                 bestp = pen
-                bx = cand_x[q]
-                by = cand_y[q]
-        gx = work[0]
-        gy = work[1]
-        ginv = work[2]
+                bx = samp[0, q]
+                by = samp[1, q]
         cut = bestp * (1.0 + _BOUND_TOL)
         m = 0
         for q in range(n1, ns + 1):
-            if not math.sqrt((cand_x[q] - vdx) ** 2 + (cand_y[q] - vdy) ** 2) > cut:
-                gx[m] = cand_x[q]
-                gy[m] = cand_y[q]
-                m += 1
-        _inverse_collision_times(gx[:m], gy[:m], k, apex, cen, rad, kind, ginv[:m])
+            sx = samp[0, q]
+            sy = samp[1, q]
+            work[0, m] = sx
+            work[1, m] = sy
+            m += not math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2) > cut
+        _inverse_collision_times(work, 0, m, k, reg)
         for q in range(m):
-            if ginv[q] == np.inf:
+            if work[2, q] == np.inf:
                 continue
-            pen = w * ginv[q] + math.sqrt((gx[q] - vdx) ** 2 + (gy[q] - vdy) ** 2)
+            pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
             if pen < bestp:
                 bestp = pen
-                bx = gx[q]
-                by = gy[q]
+                bx = work[0, q]
+                by = work[1, q]
     return bx, by, fell
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
 def region_buffers(cap, samples, vmax):
-    """Scratch buffers of :func:`build_regions` and :func:`choose_velocity` for ``cap``
-    regions."""
-    apex = np.empty((cap, 2))
-    s1 = np.empty((cap, 2))
-    s2 = np.empty((cap, 2))
-    cen = np.empty((cap, 2))
-    rad = np.empty(cap)
-    kind = np.empty(cap, np.int64)
-    hor = np.empty(cap)
+    """Buffers of :func:`build_regions` and :func:`choose_velocity` for up to ``cap`` regions:
+    ``(reg, samp, work, iwork)``."""
+    capp = (cap + _PAD - 1) // _PAD * _PAD
+    reg = np.empty((_NREG, capp))
     ns = samples.shape[0]
-    cand_x = np.empty(ns + 1)
-    cand_y = np.empty(ns + 1)
-    cand_x[1:] = vmax * samples[:, 0]
-    cand_y[1:] = vmax * samples[:, 1]
-    inv_tc = np.empty(ns + 1)
-    work = np.empty((8, max(2 * cap, samples.shape[0] + 1)))
-    icone = np.empty(2 * cap, np.int64)
-    return apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone
+    samp = np.empty((3, ns + 1))
+    samp[0, 1:] = vmax * samples[:, 0]
+    samp[1, 1:] = vmax * samples[:, 1]
+    # candidates: every pair of sides when that is small, else batches of at least 7 cap
+    width = max(7 * capp, min(capp * (2 * capp - 1), 4096), ns + 1)
+    work = np.empty((_NWORK, width))
+    iwork = np.empty((_NIWORK, width), np.int64)
+    return reg, samp, work, iwork
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST)
@@ -563,55 +575,15 @@ def hrvo_select(
         if deg > maxdeg:
             maxdeg = deg
     cap = maxdeg + m + 4
-    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone = region_buffers(
-        cap, samples, vmax
-    )
+    reg, samp, work, iwork = region_buffers(cap, samples, vmax)
     out = np.empty((n, 2))
     fell_back = np.zeros(n, np.bool_)
     for i in range(n):
         nbr = indices[indptr[i] : indptr[i + 1]]
         k = build_regions(
-            i,
-            p,
-            v,
-            nbr,
-            nbr.shape[0],
-            obs,
-            dom,
-            has_dom,
-            r,
-            c,
-            pad,
-            dt,
-            tau_r,
-            tau_o,
-            apex,
-            s1,
-            s2,
-            cen,
-            rad,
-            kind,
-            hor,
+            i, p, v, nbr, nbr.shape[0], obs, dom, has_dom, r, c, pad, dt, tau_r, tau_o, reg
         )
-        bx, by, fell = choose_velocity(
-            pref[i, 0],
-            pref[i, 1],
-            k,
-            apex,
-            s1,
-            s2,
-            cen,
-            rad,
-            kind,
-            hor,
-            vmax,
-            w,
-            cand_x,
-            cand_y,
-            inv_tc,
-            work,
-            icone,
-        )
+        bx, by, fell = choose_velocity(pref[i, 0], pref[i, 1], k, reg, vmax, w, samp, work, iwork)
         out[i, 0] = bx
         out[i, 1] = by
         fell_back[i] = fell
@@ -1038,37 +1010,16 @@ def _select_stripe(
     nb_j = np.empty(max(width, 1), np.int64)
     nb_d2 = np.empty(max(width, 1))
     cap = min(width, n - 1) + m + 4
-    apex, s1, s2, cen, rad, kind, hor, cand_x, cand_y, inv_tc, work, icone = region_buffers(
-        cap, samples, vmax
-    )
+    reg, samp, work, iwork = region_buffers(cap, samples, vmax)
     for i in range(first, n, stride):
         nn = 0
         if n > 1 and kmax != 0:
             nn = knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, nb_j, nb_d2)
         k = build_regions(
-            i, p, v, nb_j, nn, obs, dom, has_dom, r, c, pad, dt, tau_r, tau_o,
-            apex, s1, s2, cen, rad, kind, hor,
+            i, p, v, nb_j, nn, obs, dom, has_dom, r, c, pad, dt, tau_r, tau_o, reg
         )  # fmt: skip
         px, py = _clip(pref[i, 0], pref[i, 1], vmax)
-        bx, by, fb = choose_velocity(
-            px,
-            py,
-            k,
-            apex,
-            s1,
-            s2,
-            cen,
-            rad,
-            kind,
-            hor,
-            vmax,
-            w,
-            cand_x,
-            cand_y,
-            inv_tc,
-            work,
-            icone,
-        )
+        bx, by, fb = choose_velocity(px, py, k, reg, vmax, w, samp, work, iwork)
         fell[i] = fb
         if not (math.isfinite(bx) and math.isfinite(by)):
             bx = 0.0
