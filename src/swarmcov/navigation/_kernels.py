@@ -57,11 +57,11 @@ _PAD = 4
 # (or wall normal), radius (or wall gap), time horizon, kind.
 _AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND = range(11)
 _NREG = 11
-# Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound)
-# and candidates (point, squared distance to v_des); of the integer one: kept sides' cones,
-# candidates' regions.
-_LX, _LY, _LAX, _LAY, _LB, _CX, _CY, _CD = range(8)
-_NWORK = 8
+# Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound),
+# candidates (point, squared distance to v_des) and one row of pair intersections; of the
+# integer one: kept sides' cones, candidates' regions.
+_LX, _LY, _LAX, _LAY, _LB, _CX, _CY, _CD, _PX, _PY, _PD = range(11)
+_NWORK = 11
 _LC, _CE, _CF = range(3)
 _NIWORK = 3
 # Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
@@ -376,7 +376,8 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
         lo2 = ia + 1
         if iwork[_LC, lo2] == ca:
             lo2 += 1
-        for ib in range(lo2, na):
+        # the row's intersections (a vectorised loop: unsigned indices need no wraparound)
+        for ib in range(np.uint64(lo2), np.uint64(na)):
             fx = work[_LX, ib]
             fy = work[_LY, ib]
             d = ex * fy - ey * fx
@@ -388,13 +389,19 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
             sv = sn / d if d != 0.0 else 0.0
             px = ax + sv * ex
             py = ay + sv * ey
-            dd = (px - vdx) ** 2 + (py - vdy) ** 2
-            work[_CX, m] = px
-            work[_CY, m] = py
+            ok = ok & (px * px + py * py <= vmax2)
+            work[_PX, ib] = px
+            work[_PY, ib] = py
+            work[_PD, ib] = (px - vdx) ** 2 + (py - vdy) ** 2 if ok else np.inf
+        # the ones nearer than the best, in their order
+        for ib in range(np.uint64(lo2), np.uint64(na)):
+            dd = work[_PD, ib]
+            work[_CX, m] = work[_PX, ib]
+            work[_CY, m] = work[_PY, ib]
             work[_CD, m] = dd
             iwork[_CE, m] = ca
             iwork[_CF, m] = iwork[_LC, ib]
-            m += ok & (px * px + py * py <= vmax2) & (dd < best)
+            m += dd < best
         ia += 1
     return m, ia
 
