@@ -2,7 +2,9 @@
 
 Each case runs in a fresh subprocess so that its peak memory (max RSS) is its own. Prints wall
 time, simulated mission time, collisions, minimum clearances, peak RSS and the per-stage split,
-against the targets (swarm256: under 15 minutes and 4 GiB, zero collisions).
+against the targets (swarm256: under 15 minutes and 4 GiB, zero collisions). ``--big`` adds
+1,024 robots on Scenario 1 scaled onto a 4 x 4 domain at the same spacing (200 x 200 cells),
+with swarm256's cells estimator (weight space: 7,921 dimensions); about 14 minutes here.
 
     python bench/bench_swarm.py [--iterations 100] [--big]
 """
@@ -81,19 +83,8 @@ def main() -> None:
     it = f"iterations={args.iterations}"
     rows = [case("swarm256 (2x2, 100x100 cells)", "swarm256", [it], args.timeout)]
     if args.big:
-        q = 200 * 200
-        print(
-            f"1024 robots (4x4, 200x200 cells, spacing 0.02): not run: the cells estimator's "
-            f"grid covariance needs {q * q * 8 / 1e9:.1f} GB and O(q^2) work per measured cell; "
-            "the exact GP would need a 42 GB factor for its 102,400 measurements"
-        )
         rows.append(
-            case(
-                "1024 robots (4x4, 100x100 cells, spacing 0.04)",
-                "swarm256",
-                [it, *BIG, "world.spacing=0.04"],
-                args.timeout,
-            )
+            case("1024 robots (4x4, 200x200 cells)", "swarm256", [it, *BIG], args.timeout)
         )
     print(
         f"{'case':48s} {'iters':>5s} {'wall_s':>8s} {'mission_s':>9s} {'RSS_GiB':>7s} "
