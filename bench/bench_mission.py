@@ -1,8 +1,9 @@
 """Mission benchmark: wall time of the default run and the real-time factor of Scenario 2.
 
 Prints a table: scenario, robots, iterations, simulated mission time, wall time, real-time
-factor (simulated / wall) and the share of each stage. The first, untimed run compiles the
-navigation kernels so that compilation is not counted.
+factor (simulated / wall) and the share of each stage, then the target line (Scenario 2 with
+16 robots, 100 iterations: real-time factor at least 100; exit status 1 when not met). The
+first, untimed run compiles the navigation kernels so that compilation is not counted.
 
     python bench/bench_mission.py [--iterations 100] [--seed 0]
 """
@@ -15,6 +16,7 @@ import time
 import swarmcov
 from swarmcov.config import apply_overrides
 
+TARGET_RTF = 100.0
 STAGES = ("t_estimation_s", "t_partition_s", "t_planning_s", "t_navigation_s")
 
 
@@ -37,7 +39,7 @@ def measure(name: str, overrides: list[str], seed: int) -> dict[str, float]:
     }
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--iterations", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
@@ -64,7 +66,18 @@ def main() -> None:
             + " ".join(f"{100 * r[k]:5.1f}" for k in STAGES)
             + f"  {label}"
         )
+    target = rows[1]
+    met = (
+        target["rtf"] >= TARGET_RTF
+        and target["collisions"] == 0
+        and target["iterations"] == args.iterations == 100
+    )
+    print(
+        f"target 4 (scenario2, 16 robots, 100 iterations: real-time factor >= {TARGET_RTF:.0f}, "
+        f"0 collisions): {'met' if met else 'not met'} (RTF {target['rtf']:.1f})"
+    )
+    return 0 if met else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -74,7 +74,7 @@ def case(label: str, name: str, overrides: list[str], timeout: float) -> dict | 
     return row
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--iterations", type=int, default=100)
     p.add_argument("--big", action="store_true", help="also 1,024 robots on a 4 x 4 domain")
@@ -83,9 +83,7 @@ def main() -> None:
     it = f"iterations={args.iterations}"
     rows = [case("swarm256 (2x2, 100x100 cells)", "swarm256", [it], args.timeout)]
     if args.big:
-        rows.append(
-            case("1024 robots (4x4, 200x200 cells)", "swarm256", [it, *BIG], args.timeout)
-        )
+        rows.append(case("1024 robots (4x4, 200x200 cells)", "swarm256", [it, *BIG], args.timeout))
     print(
         f"{'case':48s} {'iters':>5s} {'wall_s':>8s} {'mission_s':>9s} {'RSS_GiB':>7s} "
         f"{'coll':>4s} {'min_rr':>9s} {'min_ro':>9s}  stages (s)"
@@ -100,10 +98,19 @@ def main() -> None:
             f"{r['min_obstacle_clearance']:9.2e}  {st}"
         )
     first = rows[0]
-    if first is not None:
-        ok = first["wall_s"] < 900 and first["peak_rss_gib"] < 4 and first["collisions"] == 0
-        print(f"target swarm256 < 15 min, < 4 GiB, 0 collisions: {'met' if ok else 'not met'}")
+    ok = (
+        first is not None
+        and first["iterations"] == 100
+        and first["wall_s"] < 900
+        and first["peak_rss_gib"] < 4
+        and first["collisions"] == 0
+    )
+    print(
+        "target 5 (swarm256, 100 iterations: < 15 min, < 4 GiB, 0 collisions): "
+        f"{'met' if ok else 'not met'}"
+    )
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
