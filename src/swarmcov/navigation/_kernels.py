@@ -52,7 +52,7 @@ _HORIZON_TOL = 1e-9
 _BOUND_TOL = 1e-9
 # Region buffers are padded to a multiple of this many regions (with empty ones), so that the
 # branch-free validity test runs in whole vector lanes.
-_PAD = 4
+_PAD = 8
 # Rows of the region buffer (one column per region): apex, right side, left side, centre
 # (or wall normal), radius (or wall gap), time horizon, kind.
 _AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND = range(11)
