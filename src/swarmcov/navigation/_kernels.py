@@ -754,97 +754,81 @@ def build_grid(p, cell):
     return x0, y0, cs, nx, ny, start, order
 
 
-@njit(cache=_CACHE, inline="always")
-def _before(d2a, ja, d2b, jb):
-    return d2a < d2b or (d2a == d2b and ja < jb)
+# Candidate lists longer than this are ranked by partial selection instead of all-pairs ranks.
+_RANK_MAX = 64
 
 
-@njit(cache=_CACHE, inline="always")
-def _scan(c, i, px, py, p, start, order, kmax, d2max, count, out_j, out_d2):
-    """Add the robots of cell ``c`` to robot ``i``'s neighbour list; returns its new length."""
-    for q in range(start[c], start[c + 1]):
-        j = order[q]
-        if j == i:
-            continue
-        dx = p[j, 0] - px
-        dy = p[j, 1] - py
+@njit(cache=_CACHE)
+def sorted_points(p, order):
+    """Coordinates of the points in cell order, ``(2, n)``: the robots of a cell (and of a
+    row of cells) are contiguous in it."""
+    n = order.shape[0]
+    sxy = np.empty((2, n))
+    for q in range(n):
+        sxy[0, q] = p[order[q], 0]
+        sxy[1, q] = p[order[q], 1]
+    return sxy
+
+
+@njit(cache=_CACHE)
+def _gather(q0, q1, i, px, py, sxy, order, d2max, closed, m, buf_d2, buf_j):
+    """Append the robots ``order[q0:q1]`` but ``i`` within ``d2max`` (squared; included when
+    ``closed``) to the candidates ``buf_d2``, ``buf_j`` (branch-free); returns their number."""
+    for q in range(np.uint64(q0), np.uint64(q1)):
+        dx = sxy[0, q] - px
+        dy = sxy[1, q] - py
         d2 = dx * dx + dy * dy
-        if kmax >= 0:
-            if not d2 < d2max:
-                continue
-            if count < kmax:
-                pos = count
-                count += 1
-            elif _before(d2, j, out_d2[kmax - 1], out_j[kmax - 1]):
-                pos = kmax - 1
-            else:
-                continue
-            while pos > 0 and _before(d2, j, out_d2[pos - 1], out_j[pos - 1]):
-                out_d2[pos] = out_d2[pos - 1]
-                out_j[pos] = out_j[pos - 1]
-                pos -= 1
-            out_d2[pos] = d2
-            out_j[pos] = j
-        elif d2 <= d2max:
-            out_j[count] = j
-            count += 1
-    return count
+        j = order[q]
+        buf_d2[m] = d2
+        buf_j[m] = j
+        m += ((d2 < d2max) | (closed & (d2 == d2max))) & (j != i)
+    return m
 
 
 @njit(cache=_CACHE, inline="always")
-def knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, out_j, out_d2):
+def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d2, buf_j):
     """Neighbours of robot ``i`` (see the module docstring) written to ``out_j``; returns
-    their number. ``out_d2`` is scratch (squared distances). ``dist`` may be ``inf``."""
+    their number. ``sxy`` are the points in cell order (:func:`sorted_points`); ``buf_d2``,
+    ``buf_j`` are scratch of length ``n``. ``dist`` may be ``inf``.
+
+    The candidates of each ring of cells are appended (a row of cells at a time) and counted;
+    the nearest are picked once the search stops.
+    """
     px = p[i, 0]
     py = p[i, 1]
     hx = min(int((px - x0) / cs), nx - 1)
     hy = min(int((py - y0) / cs), ny - 1)
     d2max = dist * dist
     limited = kmax >= 0
-    count = 0
     if limited and kmax == 0:
         return 0
+    m = 0
+    lim = np.inf
     rho = 0
     while True:
-        glo = max(hy - rho, 0)
-        ghi = min(hy + rho, ny - 1)
-        for gy in range(glo, ghi + 1):
+        # ring rho: its top and bottom rows whole, the rows between by their two end cells
+        xlo = max(hx - rho, 0)
+        xhi = min(hx + rho, nx - 1)
+        for gy in range(max(hy - rho, 0), min(hy + rho, ny - 1) + 1):
+            row = nx * gy
             if gy == hy - rho or gy == hy + rho:
-                for gx in range(max(hx - rho, 0), min(hx + rho, nx - 1) + 1):
-                    count = _scan(
-                        gx + nx * gy, i, px, py, p, start, order, kmax, d2max, count, out_j, out_d2
-                    )
-            else:  # interior row of the ring: only its two end cells
+                m = _gather(
+                    start[row + xlo], start[row + xhi + 1], i, px, py, sxy, order, d2max,
+                    not limited, m, buf_d2, buf_j,
+                )  # fmt: skip
+            else:
                 if hx - rho >= 0:
-                    count = _scan(
-                        hx - rho + nx * gy,
-                        i,
-                        px,
-                        py,
-                        p,
-                        start,
-                        order,
-                        kmax,
-                        d2max,
-                        count,
-                        out_j,
-                        out_d2,
-                    )
+                    c = row + hx - rho
+                    m = _gather(
+                        start[c], start[c + 1], i, px, py, sxy, order, d2max, not limited, m,
+                        buf_d2, buf_j,
+                    )  # fmt: skip
                 if hx + rho <= nx - 1:
-                    count = _scan(
-                        hx + rho + nx * gy,
-                        i,
-                        px,
-                        py,
-                        p,
-                        start,
-                        order,
-                        kmax,
-                        d2max,
-                        count,
-                        out_j,
-                        out_d2,
-                    )
+                    c = row + hx + rho
+                    m = _gather(
+                        start[c], start[c + 1], i, px, py, sxy, order, d2max, not limited, m,
+                        buf_d2, buf_j,
+                    )  # fmt: skip
         # every point outside the visited block is at least `bound` away
         bound = np.inf
         if hx - rho > 0:
@@ -859,12 +843,57 @@ def knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, out_j, out_d2):
         bound -= 1e-9 * cs + 1e-12 * (abs(px) + abs(py))
         if bound == np.inf or bound > dist:
             break
-        if limited and count == kmax and out_d2[kmax - 1] <= bound * bound:
-            break
+        if limited and m >= kmax:
+            # done when kmax candidates lie within the bound: the nearest are among them
+            b2 = bound * bound
+            inside = 0
+            for t in range(m):
+                inside += buf_d2[t] <= b2
+            if inside >= kmax:
+                lim = b2
+                break
         rho += 1
-    if not limited and count > 1:
-        out_j[:count] = np.sort(out_j[:count])
-    return count
+    if not limited:
+        out_j[:m] = buf_j[:m]
+        out_j[:m].sort()
+        return m
+    if lim < np.inf:  # keep the candidates within the bound
+        mm = 0
+        for t in range(m):
+            d2 = buf_d2[t]
+            buf_d2[mm] = d2
+            buf_j[mm] = buf_j[t]
+            mm += d2 <= lim
+        m = mm
+    # the kmax first by (distance, index)
+    kk = min(m, kmax)
+    if m <= _RANK_MAX:
+        # rank of each candidate (the keys are distinct: so are the indices)
+        for q in range(m):
+            dq = buf_d2[q]
+            jq = buf_j[q]
+            rank = 0
+            for t in range(m):
+                rank += (buf_d2[t] < dq) | ((buf_d2[t] == dq) & (buf_j[t] < jq))
+            if rank < kk:
+                out_j[rank] = jq
+    else:
+        # partial selection sort
+        for rank in range(kk):
+            bq = rank
+            bd = buf_d2[rank]
+            bj = buf_j[rank]
+            for t in range(rank + 1, m):
+                if buf_d2[t] < bd or (buf_d2[t] == bd and buf_j[t] < bj):
+                    bq = t
+                    bd = buf_d2[t]
+                    bj = buf_j[t]
+            buf_d2[bq] = buf_d2[rank]
+            buf_j[bq] = buf_j[rank]
+            buf_d2[rank] = bd
+            buf_j[rank] = bj
+            out_j[rank] = bj
+    return kk
 
 
 @njit(cache=_CACHE)
@@ -872,14 +901,16 @@ def grid_neighbors(p, dist, kmax, cell):
     """CSR ``(indptr (n+1,), indices)`` of every robot's neighbours via :func:`knn_of`."""
     n = p.shape[0]
     x0, y0, cs, nx, ny, start, order = build_grid(p, cell)
+    sxy = sorted_points(p, order)
     width = n if kmax < 0 else min(kmax, n)
-    buf_j = np.empty(max(width, 1), np.int64)
-    buf_d2 = np.empty(max(width, 1))
+    out_j = np.empty(max(n, 1), np.int64)
+    buf_d2 = np.empty(max(n, 1))
+    buf_j = np.empty(max(n, 1), np.int64)
     indptr = np.zeros(n + 1, np.int64)
     indices = np.empty(n * width, np.int64)
     for i in range(n):
-        cnt = knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, buf_j, buf_d2)
-        indices[indptr[i] : indptr[i] + cnt] = buf_j[:cnt]
+        cnt = knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d2, buf_j)
+        indices[indptr[i] : indptr[i] + cnt] = out_j[:cnt]
         indptr[i + 1] = indptr[i] + cnt
     return indptr, indices[: indptr[n]]
 
@@ -1007,21 +1038,24 @@ def _clip(x, y, vmax):
 @njit(cache=_CACHE, error_model="numpy")
 def _select_stripe(
     first, stride, p, v, pref, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o,
-    dist, kmax, x0, y0, cs, nx, ny, start, order, out, fell,
+    dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell,
 ):  # fmt: skip
     """HRVO velocities (clipped, finite) of robots ``first, first + stride, ...`` into ``out``,
     fallback flags into ``fell``."""
     n = p.shape[0]
     m = obs.shape[0]
     width = n if kmax < 0 else kmax
-    nb_j = np.empty(max(width, 1), np.int64)
-    nb_d2 = np.empty(max(width, 1))
+    nb_j = np.empty(max(n, 1), np.int64)
+    buf_d2 = np.empty(max(n, 1))
+    buf_j = np.empty(max(n, 1), np.int64)
     cap = min(width, n - 1) + m + 4
     reg, samp, work, iwork = region_buffers(cap, samples, vmax)
     for i in range(first, n, stride):
         nn = 0
         if n > 1 and kmax != 0:
-            nn = knn_of(i, p, x0, y0, cs, nx, ny, start, order, dist, kmax, nb_j, nb_d2)
+            nn = knn_of(
+                i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, nb_j, buf_d2, buf_j
+            )
         k = build_regions(
             i, p, v, nb_j, nn, obs, dom, has_dom, r, c, pad, dt, tau_r, tau_o, reg
         )  # fmt: skip
@@ -1082,12 +1116,13 @@ def navigate_step(
         v[i, 0], v[i, 1] = _clip(v_in[i, 0], v_in[i, 1], vmax)
     reach_max = 2.0 * r + margin + 2.0 * vmax * dt * (1.0 + 1e-9) + margin
     x0, y0, cs, nx, ny, start, order = build_grid(p, reach_max * _CELL_SLACK)
+    sxy = sorted_points(p, order)
     if kmax >= n - 1:
         kmax = -1  # everyone within the distance, as the reference does
     fell = np.zeros(n, np.bool_)
     _select_stripe(
         0, 1, p, v, pref, obs, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o,
-        dist, kmax, x0, y0, cs, nx, ny, start, order, out, fell,
+        dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell,
     )  # fmt: skip
     fallbacks = 0
     for i in range(n):
