@@ -492,13 +492,23 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
                     )
                     hit += 1 if inside & (not late) & (j != e1) & (j != e2) else 0
             else:
-                for j in range(kp):
+                # the first _PAD regions (the nearest neighbours, most often the blocking
+                # ones) first, the others only if none of them holds the point
+                for j in range(min(kp, _PAD)):
                     px = cx - reg[_AX, j]
                     py = cy - reg[_AY, j]
                     inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
                         _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
                     )
                     hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0:
+                    for j in range(_PAD, kp):
+                        px = cx - reg[_AX, j]
+                        py = cy - reg[_AY, j]
+                        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                        )
+                        hit += 1 if inside & (j != e1) & (j != e2) else 0
             if hit == 0:
                 best = work[_CD, q]
                 bx = cx
