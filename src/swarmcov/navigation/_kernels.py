@@ -362,46 +362,42 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
     Stops before a row that might not fit; returns ``(number written, next ia)``."""
     cap = work.shape[1]
     m = 0
-    while ia < na - 1:
-        if m + na > cap:
-            break
-        if work[_LB, ia] > best:
-            ia += 1
-            continue
-        ca = iwork[_LC, ia]
-        ax = work[_LAX, ia]
-        ay = work[_LAY, ia]
-        ex = work[_LX, ia]
-        ey = work[_LY, ia]
-        lo2 = ia + 1
-        if iwork[_LC, lo2] == ca:
-            lo2 += 1
-        # the row's intersections (a vectorised loop: unsigned indices need no wraparound)
-        for ib in range(np.uint64(lo2), np.uint64(na)):
-            fx = work[_LX, ib]
-            fy = work[_LY, ib]
-            d = ex * fy - ey * fx
-            dax = work[_LAX, ib] - ax
-            day = work[_LAY, ib] - ay
-            sn = dax * fy - day * fx
-            tn = dax * ey - day * ex
-            ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
-            sv = sn / d if d != 0.0 else 0.0
-            px = ax + sv * ex
-            py = ay + sv * ey
-            ok = ok & (px * px + py * py <= vmax2)
-            work[_PX, ib] = px
-            work[_PY, ib] = py
-            work[_PD, ib] = (px - vdx) ** 2 + (py - vdy) ** 2 if ok else np.inf
-        # the ones nearer than the best, in their order
-        for ib in range(np.uint64(lo2), np.uint64(na)):
-            dd = work[_PD, ib]
-            work[_CX, m] = work[_PX, ib]
-            work[_CY, m] = work[_PY, ib]
-            work[_CD, m] = dd
-            iwork[_CE, m] = ca
-            iwork[_CF, m] = iwork[_LC, ib]
-            m += dd < best
+    while ia < na - 1 and m + na <= cap:
+        if work[_LB, ia] <= best:
+            ca = iwork[_LC, ia]
+            ax = work[_LAX, ia]
+            ay = work[_LAY, ia]
+            ex = work[_LX, ia]
+            ey = work[_LY, ia]
+            lo2 = ia + 1
+            if iwork[_LC, lo2] == ca:
+                lo2 += 1
+            # the row's intersections (vectorised: unsigned indices need no wraparound)
+            for ib in range(np.uint64(lo2), np.uint64(na)):
+                fx = work[_LX, ib]
+                fy = work[_LY, ib]
+                d = ex * fy - ey * fx
+                dax = work[_LAX, ib] - ax
+                day = work[_LAY, ib] - ay
+                sn = dax * fy - day * fx
+                tn = dax * ey - day * ex
+                ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
+                sv = sn / d if d != 0.0 else 0.0
+                px = ax + sv * ex
+                py = ay + sv * ey
+                ok = ok & (px * px + py * py <= vmax2)
+                work[_PX, ib] = px
+                work[_PY, ib] = py
+                work[_PD, ib] = (px - vdx) ** 2 + (py - vdy) ** 2 if ok else np.inf
+            # the ones nearer than the best, in their order
+            for ib in range(np.uint64(lo2), np.uint64(na)):
+                dd = work[_PD, ib]
+                work[_CX, m] = work[_PX, ib]
+                work[_CY, m] = work[_PY, ib]
+                work[_CD, m] = dd
+                iwork[_CE, m] = ca
+                iwork[_CF, m] = iwork[_LC, ib]
+                m += dd < best
         ia += 1
     return m, ia
 
@@ -440,10 +436,14 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     bx = 0.0
     by = 0.0
     # batches: 0 = v_des itself, 1 = single-region candidates, 2... = pair intersections
+    # (no break or continue in this loop: numba then drops the reference counting of the
+    # buffers, which costs as much as a validity test)
     batch = 0
     ia = 0
     na = 0
-    while True:
+    going = True
+    while going:
+        m = 0
         if batch == 0:
             work[_CX, 0] = vdx
             work[_CY, 0] = vdy
@@ -456,65 +456,65 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
         else:
             if batch == 2:
                 na = _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork)
-            if ia >= na - 1:
-                break
-            m, ia = _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork)
+            if ia < na - 1:
+                m, ia = _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork)
+            else:
+                going = False
         batch += 1
         for q in range(m):
-            if not work[_CD, q] < best:
-                continue
-            cx = work[_CX, q]
-            cy = work[_CY, q]
-            e1 = iwork[_CE, q]
-            e2 = iwork[_CF, q]
-            # number of regions but e1, e2 holding (cx, cy) strictly inside
-            hit = 0
-            if trunc:
-                for j in range(kp):
-                    px = cx - reg[_AX, j]
-                    py = cy - reg[_AY, j]
-                    inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                        _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-                    )
-                    # a truncated cone only counts collisions within its horizon
-                    ux = reg[_UX, j]
-                    uy = reg[_UY, j]
-                    hj = reg[_HOR, j]
-                    wu = px * ux + py * uy
-                    cc = ux * ux + uy * uy - reg[_RAD, j] * reg[_RAD, j]
-                    disc = wu * wu - (px * px + py * py) * cc
-                    late = (
-                        (hj < np.inf)
-                        & (wu > 0.0)
-                        & (cc > 0.0)
-                        & (disc >= 0.0)
-                        & (cc >= hj * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(max(disc, 0.0))))
-                    )
-                    hit += 1 if inside & (not late) & (j != e1) & (j != e2) else 0
-            else:
-                # the first _PAD regions (the nearest neighbours, most often the blocking
-                # ones) first, the others only if none of them holds the point
-                for j in range(min(kp, _PAD)):
-                    px = cx - reg[_AX, j]
-                    py = cy - reg[_AY, j]
-                    inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                        _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-                    )
-                    hit += 1 if inside & (j != e1) & (j != e2) else 0
-                if hit == 0:
-                    for j in range(_PAD, kp):
+            if work[_CD, q] < best:
+                cx = work[_CX, q]
+                cy = work[_CY, q]
+                e1 = iwork[_CE, q]
+                e2 = iwork[_CF, q]
+                # number of regions but e1, e2 holding (cx, cy) strictly inside
+                hit = 0
+                if trunc:
+                    for j in range(kp):
+                        px = cx - reg[_AX, j]
+                        py = cy - reg[_AY, j]
+                        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                        )
+                        # a truncated cone only counts collisions within its horizon
+                        ux = reg[_UX, j]
+                        uy = reg[_UY, j]
+                        hj = reg[_HOR, j]
+                        wu = px * ux + py * uy
+                        cc = ux * ux + uy * uy - reg[_RAD, j] * reg[_RAD, j]
+                        disc = wu * wu - (px * px + py * py) * cc
+                        late = (
+                            (hj < np.inf)
+                            & (wu > 0.0)
+                            & (cc > 0.0)
+                            & (disc >= 0.0)
+                            & (cc >= hj * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(max(disc, 0.0))))
+                        )
+                        hit += 1 if inside & (not late) & (j != e1) & (j != e2) else 0
+                else:
+                    # the first _PAD regions (the nearest neighbours, most often the blocking
+                    # ones) first, the others only if none of them holds the point
+                    for j in range(min(kp, _PAD)):
                         px = cx - reg[_AX, j]
                         py = cy - reg[_AY, j]
                         inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
                             _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
                         )
                         hit += 1 if inside & (j != e1) & (j != e2) else 0
-            if hit == 0:
-                best = work[_CD, q]
-                bx = cx
-                by = cy
+                    if hit == 0:
+                        for j in range(_PAD, kp):
+                            px = cx - reg[_AX, j]
+                            py = cy - reg[_AY, j]
+                            inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                                _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                            )
+                            hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0:
+                    best = work[_CD, q]
+                    bx = cx
+                    by = cy
         if best == 0.0:
-            break
+            going = False
     if best == np.inf:
         # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
         # velocities; standstill (bx, by = 0) if every one collides at once
@@ -528,13 +528,12 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
         _inverse_collision_times(samp, 0, n1, k, reg)
         bestp = np.inf
         for q in range(n1):
-            if samp[2, q] == np.inf:
-                continue
-            pen = w * samp[2, q] + math.sqrt((samp[0, q] - vdx) ** 2 + (samp[1, q] - vdy) ** 2)
-            if pen < bestp:
-                bestp = pen
-                bx = samp[0, q]
-                by = samp[1, q]
+            if samp[2, q] != np.inf:
+                pen = w * samp[2, q] + math.sqrt((samp[0, q] - vdx) ** 2 + (samp[1, q] - vdy) ** 2)
+                if pen < bestp:
+                    bestp = pen
+                    bx = samp[0, q]
+                    by = samp[1, q]
         cut = bestp * (1.0 + _BOUND_TOL)
         m = 0
         for q in range(n1, ns + 1):
@@ -545,13 +544,12 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             m += not math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2) > cut
         _inverse_collision_times(work, 0, m, k, reg)
         for q in range(m):
-            if work[2, q] == np.inf:
-                continue
-            pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
-            if pen < bestp:
-                bestp = pen
-                bx = work[0, q]
-                by = work[1, q]
+            if work[2, q] != np.inf:
+                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                if pen < bestp:
+                    bestp = pen
+                    bx = work[0, q]
+                    by = work[1, q]
     return bx, by, fell
 
 
@@ -795,14 +793,15 @@ def _gather(q0, q1, i, px, py, sxy, order, d2max, closed, m, buf_d2, buf_j):
     return m
 
 
-@njit(cache=_CACHE, inline="always")
+@njit(cache=_CACHE)
 def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d2, buf_j):
     """Neighbours of robot ``i`` (see the module docstring) written to ``out_j``; returns
     their number. ``sxy`` are the points in cell order (:func:`sorted_points`); ``buf_d2``,
     ``buf_j`` are scratch of length ``n``. ``dist`` may be ``inf``.
 
     The candidates of each ring of cells are appended (a row of cells at a time) and counted;
-    the nearest are picked once the search stops.
+    the nearest are picked once the search stops. (One exit and no break: numba then drops
+    the reference counting of the arrays.)
     """
     px = p[i, 0]
     py = p[i, 1]
@@ -810,12 +809,11 @@ def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d
     hy = min(int((py - y0) / cs), ny - 1)
     d2max = dist * dist
     limited = kmax >= 0
-    if limited and kmax == 0:
-        return 0
     m = 0
     lim = np.inf
     rho = 0
-    while True:
+    searching = not (limited and kmax == 0)
+    while searching:
         # ring rho: its top and bottom rows whole, the rows between by their two end cells
         xlo = max(hx - rho, 0)
         xhi = min(hx + rho, nx - 1)
@@ -852,8 +850,8 @@ def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d
         # slack for the rounding of the cell assignment
         bound -= 1e-9 * cs + 1e-12 * (abs(px) + abs(py))
         if bound == np.inf or bound > dist:
-            break
-        if limited and m >= kmax:
+            searching = False
+        elif limited and m >= kmax:
             # done when kmax candidates lie within the bound: the nearest are among them
             b2 = bound * bound
             inside = 0
@@ -861,49 +859,57 @@ def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d
                 inside += buf_d2[t] <= b2
             if inside >= kmax:
                 lim = b2
-                break
+                searching = False
         rho += 1
+    count = m
     if not limited:
-        out_j[:m] = buf_j[:m]
-        out_j[:m].sort()
-        return m
-    if lim < np.inf:  # keep the candidates within the bound
-        mm = 0
         for t in range(m):
-            d2 = buf_d2[t]
-            buf_d2[mm] = d2
-            buf_j[mm] = buf_j[t]
-            mm += d2 <= lim
-        m = mm
-    # the kmax first by (distance, index)
-    kk = min(m, kmax)
-    if m <= _RANK_MAX:
-        # rank of each candidate (the keys are distinct: so are the indices)
-        for q in range(m):
-            dq = buf_d2[q]
-            jq = buf_j[q]
-            rank = 0
-            for t in range(m):
-                rank += (buf_d2[t] < dq) | ((buf_d2[t] == dq) & (buf_j[t] < jq))
-            if rank < kk:
-                out_j[rank] = jq
+            out_j[t] = buf_j[t]
+        _sort_ints(out_j, m)
     else:
-        # partial selection sort
-        for rank in range(kk):
-            bq = rank
-            bd = buf_d2[rank]
-            bj = buf_j[rank]
-            for t in range(rank + 1, m):
-                if buf_d2[t] < bd or (buf_d2[t] == bd and buf_j[t] < bj):
-                    bq = t
-                    bd = buf_d2[t]
-                    bj = buf_j[t]
-            buf_d2[bq] = buf_d2[rank]
-            buf_j[bq] = buf_j[rank]
-            buf_d2[rank] = bd
-            buf_j[rank] = bj
-            out_j[rank] = bj
-    return kk
+        if lim < np.inf:  # keep the candidates within the bound
+            mm = 0
+            for t in range(m):
+                d2 = buf_d2[t]
+                buf_d2[mm] = d2
+                buf_j[mm] = buf_j[t]
+                mm += d2 <= lim
+            m = mm
+        # the kmax first by (distance, index)
+        count = min(m, kmax)
+        if m <= _RANK_MAX:
+            # rank of each candidate (the keys are distinct: so are the indices)
+            for q in range(m):
+                dq = buf_d2[q]
+                jq = buf_j[q]
+                rank = 0
+                for t in range(m):
+                    rank += (buf_d2[t] < dq) | ((buf_d2[t] == dq) & (buf_j[t] < jq))
+                if rank < count:
+                    out_j[rank] = jq
+        else:
+            # partial selection sort
+            for rank in range(count):
+                bq = rank
+                bd = buf_d2[rank]
+                bj = buf_j[rank]
+                for t in range(rank + 1, m):
+                    if buf_d2[t] < bd or (buf_d2[t] == bd and buf_j[t] < bj):
+                        bq = t
+                        bd = buf_d2[t]
+                        bj = buf_j[t]
+                buf_d2[bq] = buf_d2[rank]
+                buf_j[bq] = buf_j[rank]
+                buf_d2[rank] = bd
+                buf_j[rank] = bj
+                out_j[rank] = bj
+    return count
+
+
+@njit(cache=_CACHE)
+def _sort_ints(a, m):
+    """Sort ``a[:m]`` in place."""
+    a[:m].sort()
 
 
 @njit(cache=_CACHE)
