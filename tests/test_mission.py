@@ -58,6 +58,27 @@ def test_same_seed_same_bytes():
     assert c[0]["measurements.csv"] != a[0]["measurements.csv"]
 
 
+@pytest.mark.slow
+def test_same_bytes_whatever_the_blas_threads():
+    """One or two BLAS threads in the caller: the mission's files are the same bytes.
+
+    Without the mission's own one-thread limit the two differ here from iteration 25 on
+    (last bits of the variance) and the trajectories part at iteration 52.
+    """
+    from threadpoolctl import threadpool_limits
+
+    config = apply_overrides(load_scenario("scenario2"), ["iterations=40", "robots=16"])
+    runs = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            runs.append(_files_without_clock(swarmcov.run(config, seed=0)))
+    (fa, sa, ra), (fb, sb, rb) = runs
+    assert fa.keys() == fb.keys()
+    for name in fa:
+        assert fa[name] == fb[name], name
+    assert sa == sb and ra == rb
+
+
 def test_outputs_follow_the_contract(tmp_path):
     config = _short("scenario2", "robots=4")
     result = swarmcov.run(config, seed=2)

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
+from threadpoolctl import threadpool_limits
 
 from . import decision, partition
 from .config import Config
@@ -75,9 +76,20 @@ def run(
     """Run one coverage mission and return its :class:`~swarmcov.record.Result`.
 
     ``progress(iteration, total, metrics_row)`` is called after every iteration.
+
+    The mission's linear algebra runs on one BLAS thread, whatever the process's setting: a
+    multi-threaded BLAS may sum in another order, and the last bits it changes grow into other
+    trajectories over a long mission. A seed thus gives the same bytes in a plain run, in a
+    sweep's worker and under any ``OPENBLAS_NUM_THREADS`` (on one machine and library build);
+    parallelism comes from running missions side by side (``swarmcov sweep``).
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}")
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run(config, seed=int(seed), progress=progress)
+
+
+def _run(config: Config, *, seed: int, progress: ProgressCallback | None) -> Result:
     wall0 = time.perf_counter()
     rng = np.random.default_rng(int(seed))
     world = build_world(config)
