@@ -9,7 +9,7 @@ the baseline measured in the same run; this script keeps each one's target line:
 4. ``bench_mission.py``: Scenario 2 with 16 robots at a real-time factor of at least 100;
 5. ``bench_swarm.py``: swarm256 in under 15 minutes and 4 GiB with zero collisions.
 
-    python bench/targets.py            # about 5 minutes here
+    python bench/targets.py            # under 2 minutes here
     python bench/targets.py --show     # also print every benchmark's full output
 
 Exit status 0 when every target line says "met".
