@@ -297,6 +297,12 @@ def _sweep_dirs(directory: Path) -> list[str]:
     return sorted(p.name for p in (directory / "runs").iterdir())
 
 
+def _finished_dirs(directory: Path) -> set[str]:
+    """Run directories in place: a client killed while writing a run leaves a hidden temporary
+    directory beside them (removed on resume), which is not a finished run."""
+    return {name for name in _sweep_dirs(directory) if not name.startswith(".")}
+
+
 @pytest.mark.slow
 def test_local_sweep_writes_run_files_and_records_failures(tmp_path, capsys):
     """Without --scheduler: swarmcov's own LocalCluster; robots = 400 runs fail, others finish."""
@@ -392,7 +398,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, cluster,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
-        _until(lambda: (out / "runs").is_dir() and len(_sweep_dirs(out)) >= 2, 60, "2 runs")
+        _until(lambda: (out / "runs").is_dir() and len(_finished_dirs(out)) >= 2, 60, "2 runs")
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=30)
     finally:
@@ -406,7 +412,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path, cluster,
         assert done == set(_sweep_dirs(out)) and len(partial) == sweep.size
     else:
         assert proc.returncode == -signal.SIGKILL
-    interrupted = set(_sweep_dirs(out))
+    interrupted = _finished_dirs(out)
     assert 2 <= len(interrupted) < sweep.size, "the sweep must be stopped part-way"
     for rid in interrupted:  # every run directory left behind is complete
         assert (out / "runs" / rid / "summary.json").is_file()
