@@ -196,55 +196,58 @@ class _SeparableGrid:
       About 28 of 50 dimensions per axis at the defaults, 89 of 200.
     """
 
-    def __init__(self, grid: np.ndarray, scale: float, fa: np.ndarray, fb: np.ndarray) -> None:
+    def __init__(
+        self,
+        scale: float,
+        u: np.ndarray,
+        w: np.ndarray,
+        ia: np.ndarray,
+        ib: np.ndarray,
+        fa: np.ndarray,
+        fb: np.ndarray,
+    ) -> None:
         self.scale = scale
-        self.u = np.unique(grid[:, 0])
-        self.w = np.unique(grid[:, 1])
+        self.u, self.w = u, w  # distinct coordinates per axis
+        self.ia, self.ib = ia, ib  # each grid point's index into u and w
         self.fa, self.fb = fa, fb
-        self.ia = np.searchsorted(self.u, grid[:, 0])
-        self.ib = np.searchsorted(self.w, grid[:, 1])
+        # grid points as flat indices into the (len(w), len(u)) lattice; None: in C order
+        flat = ib * u.size + ia
+        self._flat = None if np.array_equal(flat, np.arange(flat.size)) else flat
 
     @property
     def rank(self) -> int:
         return self.fa.shape[1] * self.fb.shape[1]
 
-    @staticmethod
-    def _axes(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """The distinct coordinates per axis, or ``None`` when ``grid`` is no tensor grid."""
-        u, w = np.unique(grid[:, 0]), np.unique(grid[:, 1])
-        q = grid.shape[0]
-        if u.size * w.size != q:
-            return None
-        cell = np.searchsorted(w, grid[:, 1]) * u.size + np.searchsorted(u, grid[:, 0])
-        if np.unique(cell).size != q:
-            return None
-        return u, w
-
     @classmethod
     def for_rows(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
         """The kernel rows' basis, or ``None`` when ``grid`` is no tensor grid or it saves
         nothing."""
-        axes = cls._axes(grid)
-        if axes is None:
-            return None
-        u, w = axes
-        fa, fb = cls._rows_1d(u, scale), cls._rows_1d(w, scale)
-        if fa.shape[1] == u.size and fb.shape[1] == w.size:
-            return None
-        return cls(grid, scale, fa, fb)
+        return cls._build(grid, scale, cls._rows_1d)
 
     @classmethod
     def for_prior(cls, grid: np.ndarray, scale: float) -> _SeparableGrid | None:
         """The prior's factors, or ``None`` when ``grid`` is no tensor grid or they save
         nothing."""
-        axes = cls._axes(grid)
-        if axes is None:
+        return cls._build(grid, scale, cls._prior_1d)
+
+    @classmethod
+    def _build(
+        cls,
+        grid: np.ndarray,
+        scale: float,
+        one_d: Callable[[np.ndarray, float], np.ndarray],
+    ) -> _SeparableGrid | None:
+        u, w = np.unique(grid[:, 0]), np.unique(grid[:, 1])
+        q = grid.shape[0]
+        if u.size * w.size != q:
             return None
-        u, w = axes
-        fa, fb = cls._prior_1d(u, scale), cls._prior_1d(w, scale)
-        if fa.shape[1] * fb.shape[1] >= grid.shape[0]:
+        ia, ib = np.searchsorted(u, grid[:, 0]), np.searchsorted(w, grid[:, 1])
+        if np.unique(ib * u.size + ia).size != q:
             return None
-        return cls(grid, scale, fa, fb)
+        fa, fb = one_d(u, scale), one_d(w, scale)
+        if fa.shape[1] * fb.shape[1] == q:  # full rank on both axes: nothing saved
+            return None
+        return cls(scale, u, w, ia, ib, fa, fb)
 
     @staticmethod
     def _rows_1d(u: np.ndarray, scale: float) -> np.ndarray:
@@ -271,19 +274,23 @@ class _SeparableGrid:
         """Kernel rows ``k(x, grid)`` in the rows' basis (:meth:`for_rows`), ``(n, rank)``."""
         ca = np.exp(-((x[:, :1] - self.u) ** 2) / self.scale) @ self.fa
         cb = np.exp(-((x[:, 1:] - self.w) ** 2) / self.scale) @ self.fb
-        return (cb[:, :, None] * ca[:, None, :]).reshape(x.shape[0], -1)
+        return _kron_rows(cb, ca)
 
     def grid_rows(self, idx: np.ndarray) -> np.ndarray:
         """Rows ``Phi[idx]`` ``(len(idx), rank)`` of ``Phi = Fb (x) Fa`` for grid points ``idx``."""
-        fb, fa = self.fb[self.ib[idx]], self.fa[self.ia[idx]]
-        return (fb[:, :, None] * fa[:, None, :]).reshape(idx.shape[0], -1)
+        return _kron_rows(self.fb[self.ib[idx]], self.fa[self.ia[idx]])
 
     def expand(self, c: np.ndarray) -> np.ndarray:
         """Values on the grid ``(n, q)`` of the rows ``c`` ``(n, rank)``: ``c Phi^T``."""
         n = c.shape[0]
         c3 = c.reshape(n, self.fb.shape[1], self.fa.shape[1])
-        full = self.fb @ c3 @ self.fa.T  # (n, len(w), len(u))
-        return full[:, self.ib, self.ia]
+        full = (self.fb @ c3 @ self.fa.T).reshape(n, -1)  # the (len(w), len(u)) lattice
+        return full if self._flat is None else full[:, self._flat]
+
+
+def _kron_rows(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Row-wise Kronecker products ``kron(b[i], a[i])``, ``(n, rb * ra)``."""
+    return (b[:, :, None] * a[:, None, :]).reshape(b.shape[0], -1)
 
 
 class _Factor:
@@ -432,9 +439,8 @@ class _Factor:
 
     def attach_grid(self, grid: np.ndarray, separable: bool = True) -> None:
         """Keep the posterior on ``grid`` up to date; ``separable=False`` always stores ``V``."""
-        basis = _SeparableGrid.for_rows(grid, self.scale) if separable else None
-        if self.kind != "gaussian":
-            basis = None
+        use = separable and self.kind == "gaussian"
+        basis = _SeparableGrid.for_rows(grid, self.scale) if use else None
         v = _Growing(grid.shape[0] if basis is None else basis.rank)
         if self.m:
             kz = self.k(self.x, grid) if basis is None else basis.coefficients(self.x)
