@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import swarmcov
 from swarmcov import partition
@@ -23,7 +25,7 @@ from swarmcov.record import (
     schema,
 )
 from swarmcov.record.provenance import collect
-from swarmcov.record.reader import read_npz
+from swarmcov.record.reader import read_npz, read_table
 from swarmcov.scenarios import load_scenario
 
 FIXTURES = sorted((Path(__file__).parent / "fixtures" / "runs").iterdir())
@@ -277,3 +279,47 @@ def test_atomic_file_leaves_nothing_on_failure_and_keeps_plain_permissions(tmp_p
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(dest.stat().st_mode) == 0o666 & ~umask
+
+
+# ------------------------------------------------------------------ table reading
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=3, max_size=3),
+        min_size=1,
+        max_size=40,
+    )
+)
+def test_read_table_fast_path_gives_loadtxts_bits(tmp_path_factory, rows):
+    """Tables as the writer writes them (repr of each float, nan and inf included) read to the
+    same bits through pyarrow as through np.loadtxt, the parser they had before."""
+    path = tmp_path_factory.mktemp("table") / "t.csv"
+    path.write_text("a,b,c\n" + "".join(",".join(repr(v) for v in r) + "\n" for r in rows))
+    got = read_table(path, ("a", "b", "c"))
+    want = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    got = np.column_stack([got[c] for c in "abc"])
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    ok = ~np.isnan(want)
+    np.testing.assert_array_equal(got[ok].view(np.int64), want[ok].view(np.int64))
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["a,b\n#note\n1,2\n", "a,b\n1,2\n\n3,4\n", "a,b\n", "a,b\n 1.5, -2e-3\n"],
+    ids=["comment", "blank line", "no rows", "spaces"],
+)
+@pytest.mark.filterwarnings("ignore:loadtxt. input contained no data")
+def test_read_table_reads_what_loadtxt_reads(tmp_path, text):
+    path = tmp_path / "t.csv"
+    path.write_text(text)
+    got = read_table(path)
+    want = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2).reshape(-1, 2)
+    np.testing.assert_array_equal(np.column_stack([got["a"], got["b"]]), want)
+
+
+@pytest.mark.parametrize("text", ['a,b\n"1",2\n', "a,b\n1,2\n3\n", "a,b\nx,1\n", "a,b\n1,2\n3,"])
+def test_read_table_rejects_what_loadtxt_rejects(tmp_path, text):
+    path = tmp_path / "t.csv"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="t.csv: "):
+        read_table(path)

@@ -43,11 +43,13 @@ def read_table(path: Path, columns: Sequence[str] | None = None) -> dict[str, np
             raise ConfigError(
                 f"{path}: columns must be {','.join(columns)}, got {','.join(header)}"
             )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # a header without rows is allowed
-            data = np.loadtxt(
-                path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64, encoding="utf-8"
-            )
+        data = _arrow_table(path, len(header))
+        if data is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # a header without rows is allowed
+                data = np.loadtxt(
+                    path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64, encoding="utf-8"
+                )
     except (ValueError, OSError) as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -58,6 +60,35 @@ def read_table(path: Path, columns: Sequence[str] | None = None) -> dict[str, np
     if data.shape[1] != len(header):
         raise ConfigError(f"{path}: rows have {data.shape[1]} values, the header {len(header)}")
     return {name: data[:, k] for k, name in enumerate(header)}
+
+
+def _arrow_table(path: Path, width: int) -> np.ndarray | None:
+    """The rows of a CSV table as ``(rows, width)`` float64, parsed by pyarrow (some ten times
+    faster than ``np.loadtxt`` on a footprint sensor's measurements); ``None`` for anything but
+    plain numbers in ``width`` columns (quotes, comments, blanks, ragged rows), which
+    ``np.loadtxt`` then reads or rejects with its own message. Both parsers round correctly,
+    so a table reads to the same bits either way."""
+    import pyarrow as pa
+    from pyarrow import csv
+
+    names = [f"c{k}" for k in range(width)]
+    try:
+        table = csv.read_csv(
+            path,
+            read_options=csv.ReadOptions(skip_rows=1, column_names=names),
+            parse_options=csv.ParseOptions(quote_char=False, ignore_empty_lines=False),
+            convert_options=csv.ConvertOptions(
+                column_types={n: pa.float64() for n in names},
+                null_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError, OSError):
+        return None
+    if table.num_rows == 0:
+        return None  # (np.loadtxt's shape for a header without rows)
+    return np.column_stack([table.column(n).to_numpy() for n in names]).astype(np.float64)
 
 
 def _integers(path: Path, name: str, values: np.ndarray) -> np.ndarray:
