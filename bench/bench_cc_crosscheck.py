@@ -4,7 +4,9 @@ objective, and CoverageControl's own ClairvoyantCVT on the same worlds and start
     /work/venv/bin/python bench/bench_cc_crosscheck.py [--benchmark DIR] [--worlds 10]
 
 With ``--benchmark DIR`` (``swarmcov benchmark cc32 --out DIR``, finished or not) the
-clairvoyant's finished runs are read from it; otherwise the clairvoyant of the ``cc32`` preset
+finished runs of the preset's ``clairvoyant`` (the oracle, its ``restarts``) are read from it,
+and those of ``clairvoyant-online`` (``restarts = 0``, CoverageControl's ``ClairvoyantCVT``
+reading) for the ``online`` column; otherwise the clairvoyant of the ``cc32`` preset
 is run on the first ``--worlds`` worlds into ``--out`` (default: a temporary directory) on
 ``--workers`` workers.
 For each world, with CoverageControl's core (``coverage_control._core``, its 1 m world map):
@@ -13,6 +15,8 @@ For each world, with CoverageControl's core (``coverage_control._core``, its 1 m
 - ``swarmcov``: the objective at swarmcov's clairvoyant positions at 600 s, over ``start``;
 - ``CC``: the objective after 600 steps (dt 1 s) of CoverageControl's ``ClairvoyantCVT`` from
   the same start, over ``start``;
+- ``online``: the objective at the final positions of swarmcov's ``clairvoyant-online`` run of
+  the world (plain online Lloyd on the truth), over ``start`` (``-`` when there is none);
 - ``ratio``: swarmcov / CC (target <= 1.10), and both end positions' cost by swarmcov's own
   measure (8 m cells, ``swarmcov.partition.coverage_cost``) over its start value;
 - ``CC-h20``: ClairvoyantCVT's goals held 20 steps (``--hold``), as swarmcov's ``replan``
@@ -45,10 +49,10 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 TARGET = 1.10
 
 
-def clairvoyant_runs(directory: Path) -> list[tuple[str, Path, Path]]:
-    """``(world, run directory, world folder)`` of the finished clairvoyant runs of random
-    worlds in a benchmark directory (read from the runs' ``config.toml``, so a benchmark still
-    running will do), sorted by world."""
+def clairvoyant_runs(directory: Path, restarts: int) -> list[tuple[str, Path, Path]]:
+    """``(world, run directory, world folder)`` of the finished clairvoyant runs with
+    ``restarts`` of random worlds in a benchmark directory (read from the runs' ``config.toml``,
+    so a benchmark still running will do), sorted by world."""
     from swarmcov.config import read_toml
 
     out = []
@@ -56,7 +60,11 @@ def clairvoyant_runs(directory: Path) -> list[tuple[str, Path, Path]]:
         if not (run_dir / "summary.json").is_file():
             continue
         config = read_toml(run_dir / "config.toml")
-        if config.controller.name == "clairvoyant" and config.field.kind == "coverage_control":
+        if (
+            config.controller.name == "clairvoyant"
+            and config.controller.params.get("restarts", 0) == restarts
+            and config.field.kind == "coverage_control"
+        ):
             folder = Path(str(config.field.file)).parent
             out.append((folder.name, run_dir, folder))
     return sorted(out, key=lambda r: (len(r[0]), r[0]))
@@ -133,17 +141,24 @@ def main() -> int:
         directory = args.benchmark
         if directory is None:
             bench = load_benchmark("cc32")
-            clair = tuple(c for c in bench.controllers if c.label == "clairvoyant")
+            clair = tuple(
+                c for c in bench.controllers if c.label in ("clairvoyant", "clairvoyant-online")
+            )
             bench = replace(bench, worlds=bench.worlds[: args.worlds], controllers=clair)
             directory = args.out if args.out is not None else Path(tmp) / "cc32-clairvoyant"
             t0 = time.perf_counter()
             run_benchmark(bench, directory, workers=args.workers)
             print(f"swarmcov clairvoyant: {time.perf_counter() - t0:.0f} s -> {directory}")
-        runs = clairvoyant_runs(directory)[: args.worlds]
+        oracle = dict(
+            next(c for c in load_benchmark("cc32").controllers if c.label == "clairvoyant").params
+        )
+        runs = clairvoyant_runs(directory, int(oracle.get("restarts", 0)))[: args.worlds]
+        online = {w: r for w, r, _ in clairvoyant_runs(directory, 0)}
         if not runs:
             raise SystemExit(f"{directory}: no finished clairvoyant run of a random world")
         print(
-            f"{'world':8s} {'start (CC)':>12s} {'swarmcov':>9s} {'CC':>9s} {'ratio':>7s} "
+            f"{'world':8s} {'start (CC)':>12s} {'swarmcov':>9s} {'online':>7s} {'CC':>9s} "
+            f"{'ratio':>7s} "
             f"{'swarmcov*':>9s} {'CC*':>9s} {f'CC-h{args.hold}':>8s} {'L30*':>7s} {'Lfix*':>7s} "
             f"{'CC s':>6s} {'NO':>7s} {'R':>7s}"
         )
@@ -155,6 +170,10 @@ def main() -> int:
                 raise SystemExit(f"{label}: the run's start is not the folder's world.pos")
             c0 = cc_objective(core, folder, start)
             ours = cc_objective(core, folder, final) / c0
+            plain = "-"
+            if label in online:
+                end = load_run(online[label]).positions[-1]
+                plain = f"{cc_objective(core, folder, end) / c0:.4f}"
             t0 = time.perf_counter()
             cc_final = cc_clairvoyant(core, folder, args.steps)
             cc_time = time.perf_counter() - t0
@@ -174,7 +193,7 @@ def main() -> int:
             near = cc_objective(core, folder, cc_near_optimal(core, folder)) / c0
             restarts = cc_objective(core, folder, restart_goals(run, start, args.restarts)) / c0
             print(
-                f"{label:8s} {c0:12.4e} {ours:9.4f} {theirs:9.4f} {ours / theirs:7.3f} "
+                f"{label:8s} {c0:12.4e} {ours:9.4f} {plain:>7s} {theirs:9.4f} {ours / theirs:7.3f} "
                 f"{ours_sw:9.4f} {theirs_sw:9.4f} {held / c0:8.4f} "
                 f"{lloyd[min(29, len(lloyd) - 1)]:7.4f} {lloyd[-1]:7.4f} {cc_time:6.1f} "
                 f"{near:7.4f} {restarts:7.4f}"
