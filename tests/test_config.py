@@ -139,7 +139,9 @@ def _tables(text: str) -> dict[str, list[str]]:
     return out
 
 
-@pytest.mark.parametrize("run", sorted(p.name for p in FIXTURES.iterdir() if p.is_dir()))
+@pytest.mark.parametrize(
+    "run", sorted(f"{p.parent.name}/{p.name}" for p in FIXTURES.glob("*/*") if p.is_dir())
+)
 def test_to_toml_keeps_every_existing_line_in_order(run):
     """Today's files: every line as before, in the same order; new keys appended at the end of
     their table, new tables after [mission]; the former [decision] table is now [controller]."""

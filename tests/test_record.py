@@ -28,7 +28,10 @@ from swarmcov.record.provenance import collect
 from swarmcov.record.reader import read_npz, read_table
 from swarmcov.scenarios import load_scenario
 
-FIXTURES = sorted((Path(__file__).parent / "fixtures" / "runs").iterdir())
+# the fixture runs of every BLAS configuration (tests/test_engine_fixtures.py)
+FIXTURES = sorted(
+    p for p in (Path(__file__).parent / "fixtures" / "runs").glob("*/*") if p.is_dir()
+)
 
 
 def _start_indices(result):
@@ -144,7 +147,7 @@ def test_writer_refuses_a_history_off_the_schema(result):
         bad.files(snapshot=False)
 
 
-@pytest.mark.parametrize("fixture", FIXTURES, ids=lambda p: p.name)
+@pytest.mark.parametrize("fixture", FIXTURES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_the_schema_describes_the_fixture_runs(fixture):
     """The npz members of runs written before the schema existed are the schema's."""
     dims: dict[str, int] = {}
