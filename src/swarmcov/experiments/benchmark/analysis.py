@@ -115,16 +115,44 @@ def curve_times(bench: Benchmark) -> np.ndarray:
     return times if times[-1] >= bench.horizon - 1e-9 else np.append(times, bench.horizon)
 
 
-def collect(bench: Benchmark, runs_dir: Path, records: list[Any]):  # -> (DataFrame, DataFrame)
+def _measures_one_thread(directory: Path, bench: Benchmark) -> tuple[dict[str, Any], np.ndarray]:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return run_measures(directory, bench)
+
+
+def _measure_all(bench: Benchmark, dirs: list[Path], processes: int) -> list[Any]:
+    """:func:`run_measures` of every run directory, in order, on ``processes`` local
+    processes (one: in this process), each with one BLAS thread: the sums of a threaded BLAS
+    depend on its thread count in the last bits, and the tables must not."""
+    if processes <= 1 or len(dirs) < 2:
+        return [_measures_one_thread(d, bench) for d in dirs]
+    from concurrent.futures import ProcessPoolExecutor
+    from functools import partial
+
+    chunk = max(1, len(dirs) // (4 * processes))
+    with ProcessPoolExecutor(max_workers=min(processes, len(dirs))) as pool:
+        job = partial(_measures_one_thread, bench=bench)
+        return list(pool.map(job, dirs, chunksize=chunk))
+
+
+def collect(
+    bench: Benchmark, runs_dir: Path, records: list[Any], *, processes: int = 1
+):  # -> (DataFrame, DataFrame)
     """``results`` (one row per run of ``bench``: :data:`RESULT_COLUMNS` and the mark columns)
     and ``curves`` (:data:`CURVE_COLUMNS`) from the sweep's run directories; ``records`` are the
-    sweep's :class:`~swarmcov.experiments.sweep.RunRecord` (status and error of each run)."""
+    sweep's :class:`~swarmcov.experiments.sweep.RunRecord` (status and error of each run).
+    ``processes > 1`` reads the runs on that many local processes (the same tables)."""
     import pandas as pd
 
     marks = [mark_column(m) for m in bench.marks]
     columns = [*RESULT_COLUMNS[:7], *marks, *RESULT_COLUMNS[7:]]
     status = {r.spec.run_id: (r.status, r.error) for r in records}
     times = curve_times(bench)
+    done = [s.run_id for s in bench.runs() if status.get(s.run_id, ("pending",))[0] == "ok"]
+    measured_runs = _measure_all(bench, [runs_dir / r for r in done], processes)
+    measures = dict(zip(done, measured_runs, strict=True))
     rows, curves = [], []
     for spec in bench.runs():
         params = spec.param_dict()
@@ -138,7 +166,7 @@ def collect(bench: Benchmark, runs_dir: Path, records: list[Any]):  # -> (DataFr
             "error": err,
         }
         if st == "ok":
-            measured, curve = run_measures(runs_dir / spec.run_id, bench)
+            measured, curve = measures[spec.run_id]
             row.update(measured)
             curves.append(
                 pd.DataFrame(

@@ -106,7 +106,11 @@ def run_benchmark(
 
             shutil.rmtree(directory, ignore_errors=True)
         raise
-    results, curves = collect(bench, directory / SWEEP_DIR / "runs", outcome.records)
+    # the runs' tables on this machine's cores (the workers may be a remote cluster's)
+    local = workers if workers is not None and scheduler is None else (os.cpu_count() or 1)
+    results, curves = collect(
+        bench, directory / SWEEP_DIR / "runs", outcome.records, processes=max(1, local)
+    )
     write_parquet(results, directory / "results.parquet")
     write_parquet(curves, directory / "curves.parquet")
     render_report(bench, results, curves, directory)
