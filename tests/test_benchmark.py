@@ -368,6 +368,17 @@ def test_cc32_preset() -> None:
     assert len(runs) == 10 * len(bench.controllers)
     cvt = {r.param_dict()["controller"]: r.config for r in runs[: len(bench.controllers)]}
     assert cvt["centralized_cvt"].controller.params["unknown_importance"] == 0.0
+    # the oracle (NearOptimalCVT's 10 restarts) and plain online Lloyd (ClairvoyantCVT)
+    assert cvt["clairvoyant"].controller.params["restarts"] == 10
+    assert cvt["clairvoyant-online"].controller.params["restarts"] == 0
+    # a coarser GP basis only where no decision reads the GP
+    coarse = {k for k, c in cvt.items() if c.estimation.params.get("tol") == 1e-4}
+    assert coarse == {
+        "clairvoyant",
+        "clairvoyant-online",
+        "centralized_cvt",
+        "centralized_cvt-u0.5",
+    }
 
 
 # ------------------------------------------------- cross-check against CoverageControl
