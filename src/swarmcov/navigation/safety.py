@@ -49,15 +49,22 @@ def safety_margin(
     return MARGIN_REL * scale
 
 
+def _dot2(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``u . w`` over the last axis (of length 2), rounded as ``ux * wx + uy * wy``."""
+    return u[..., 0] * w[..., 0] + u[..., 1] * w[..., 1]
+
+
 def _ray_fraction(q: np.ndarray, e: np.ndarray, thr: np.ndarray) -> np.ndarray:
     """Largest ``s`` in [0, 1] keeping ``|q + s' e| >= min(thr, |q|)`` for ``s' <= s``.
 
     Arrays broadcast over leading axes; ``q`` and ``e`` end in an axis of length 2.
     """
-    qq = np.einsum("...k,...k->...", q, q)
+    # x * x + y * y written out, as the compiled kernels round it: einsum's loops may fuse a
+    # multiply and an add (an FMA) on some CPUs and not on others
+    qq = _dot2(q, q)
     c0 = np.maximum(qq - thr * thr, _CONTACT_SLACK * qq)
-    b = np.einsum("...k,...k->...", q, e)
-    a = np.einsum("...k,...k->...", e, e)
+    b = _dot2(q, e)
+    a = _dot2(e, e)
     disc = b * b - a * c0
     hit = (b < 0.0) & (a > 0.0) & (disc > 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -156,7 +163,7 @@ def safe_velocities(
     disp = dt * v
     alpha = static_fractions(p, disp, radius, obstacles, domain, margin, segments)
     if n > 1:
-        step = float(np.sqrt(np.max(np.einsum("ij,ij->i", disp, disp))))
+        step = float(np.sqrt(np.max(_dot2(disp, disp))))
         reach = 2.0 * radius + margin + 2.0 * step * (1.0 + 1e-9) + margin
         if tree is None:
             tree = cKDTree(p)
