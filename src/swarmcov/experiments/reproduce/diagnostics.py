@@ -254,7 +254,8 @@ def stage_facts(runs: Any, frame: Any) -> dict[str, Any]:
         coverage = m["t_estimation_s"] + m["t_partition_s"]
         over += int((coverage > m["t_navigation_s"]).sum())
         count += len(coverage)
-        early.append(float(m["t_estimation_s"][10:20].mean()))
+        if len(m["t_estimation_s"]) > 10:  # a run of 10 iterations or fewer has no early ones
+            early.append(float(m["t_estimation_s"][10:20].mean()))
         late.append(float(m["t_estimation_s"][-10:].mean()))
         with np.load(runs.run_dir(rid) / "trajectory.npz") as t:
             moved.append(float(t["moved"].sum(axis=1).mean()))
@@ -262,7 +263,7 @@ def stage_facts(runs: Any, frame: Any) -> dict[str, Any]:
     return {
         "share": {c: v / total for c, v in totals.items()},
         "coverage_over_navigation": over / max(count, 1),
-        "estimation_early_s": float(np.median(early)),
+        "estimation_early_s": float(np.median(early)) if early else math.nan,
         "estimation_late_s": float(np.median(late)),
         "relocated_per_iteration": float(np.mean(moved)),
     }
