@@ -1,12 +1,14 @@
 """Run the five speed and scale benchmarks and print one table of their target lines.
 
 Each benchmark runs as its own process (as a user would run it) and prints its own table with
-the baseline measured in the same run; this script keeps each one's target line:
+the baseline measured in the same run; this script keeps its target lines (a benchmark is met
+when every one of its lines is):
 
 1. ``bench_gp.py --sizes 1600``: GP update at least 50x scikit-learn, equal to 1e-8;
 2. ``bench_gp_scale.py``: 100,000 measurements, flat cost per iteration, under 2 GiB;
 3. ``bench_navigation.py --only --sizes 250``: at most 2x pyrvo per step, all arrive, no overlap;
-4. ``bench_mission.py``: Scenario 2 with 16 robots at a real-time factor of at least 100;
+4. ``bench_mission.py``: Scenario 2 and the office with 16 robots at a real-time factor of at
+   least 100;
 5. ``bench_swarm.py``: swarm256 in under 15 minutes and 4 GiB with zero collisions.
 
     python bench/targets.py            # under 2 minutes here
@@ -57,10 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.show:
             print(out.stdout, end="", flush=True)
         lines = [m.group(0).lstrip("# ") for m in _TARGET.finditer(out.stdout)]
-        line = lines[-1] if lines else f"no target line (exit {out.returncode})"
+        # every target line of the benchmark counts (bench_mission.py prints two)
+        line = "; ".join(lines) if lines else f"no target line (exit {out.returncode})"
         if out.returncode not in (0, 1) and out.stderr:
             line += f"; {out.stderr.strip().splitlines()[-1]}"
-        met = bool(lines) and "not met" not in line and re.search(r"\bmet\b", line) is not None
+        met = bool(lines) and all(
+            "not met" not in x and re.search(r"\bmet\b", x) is not None for x in lines
+        )
         rows.append((name, met, wall, line))
         print(f"{name:<14} {'met' if met else 'NOT MET':<8} {wall:6.0f} s  {line}", flush=True)
     print(f"# {sum(m for _, m, _, _ in rows)} of {len(rows)} targets met")
