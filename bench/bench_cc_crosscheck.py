@@ -139,8 +139,9 @@ def main() -> int:
         raise SystemExit("coverage-control's core is not importable here (pip install it)")
     with tempfile.TemporaryDirectory() as tmp:
         directory = args.benchmark
+        preset = load_benchmark("cc32")
         if directory is None:
-            bench = load_benchmark("cc32")
+            bench = preset
             clair = tuple(
                 c for c in bench.controllers if c.label in ("clairvoyant", "clairvoyant-online")
             )
@@ -149,9 +150,7 @@ def main() -> int:
             t0 = time.perf_counter()
             run_benchmark(bench, directory, workers=args.workers)
             print(f"swarmcov clairvoyant: {time.perf_counter() - t0:.0f} s -> {directory}")
-        oracle = dict(
-            next(c for c in load_benchmark("cc32").controllers if c.label == "clairvoyant").params
-        )
+        oracle = dict(next(c for c in preset.controllers if c.label == "clairvoyant").params)
         runs = clairvoyant_runs(directory, int(oracle.get("restarts", 0)))[: args.worlds]
         online = {w: r for w, r, _ in clairvoyant_runs(directory, 0)}
         if not runs:

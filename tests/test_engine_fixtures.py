@@ -27,6 +27,7 @@ import json
 from pathlib import Path
 
 import pytest
+from fixtures.blas import blas_configuration
 
 import swarmcov
 from swarmcov.config import read_toml
@@ -49,22 +50,9 @@ def _cases() -> dict[str, tuple[str, list[str]]]:
 CASES = _cases()
 
 
-def blas_configuration() -> list[dict[str, str]]:
-    """The BLAS libraries of this process (numpy's and scipy's): API, version and the kernel
-    architecture chosen for this CPU, as ``threadpoolctl`` reports them (sorted)."""
-    import scipy.linalg  # noqa: F401  (loads scipy's BLAS)
-    from threadpoolctl import threadpool_info
-
-    libs = [
-        {k: str(info[k]) for k in ("internal_api", "version", "architecture")}
-        for info in threadpool_info()
-        if info.get("user_api") == "blas"
-    ]
-    return sorted(libs, key=lambda d: json.dumps(d, sort_keys=True))
-
-
-def _fixture_sets() -> list[Path]:
-    """The fixture sets, this machine's BLAS configuration's first (if one is recorded)."""
+def _fixture_sets() -> tuple[list[Path], bool]:
+    """The fixture sets to compare with: the set recorded for this machine's BLAS
+    configuration (and ``True``), or every set when none is (and ``False``)."""
     sets = sorted(d for d in FIXTURES.iterdir() if d.is_dir())
     here = blas_configuration()
 
@@ -73,7 +61,7 @@ def _fixture_sets() -> list[Path]:
         return f.is_file() and json.loads(f.read_text(encoding="utf-8")) == here
 
     mine = [d for d in sets if recorded(d)]
-    return mine or sets
+    return (mine, True) if mine else (sets, False)
 
 
 #: Columns and summary fields added since the fixtures were written (an intended change of the
@@ -109,24 +97,22 @@ def test_run_matches_fixture(case: str) -> None:
     scenario, sets = CASES[case]
     config = swarmcov.apply_overrides(swarmcov.load_scenario(scenario), sets + FORMER_BEHAVIOUR)
     files = _files(swarmcov.run(config, seed=3))
-    sets = _fixture_sets()
+    sets, recorded = _fixture_sets()
     differing = {}
     for fixture_set in sets:
-        fixture = fixture_set / case
-        for path in sorted(fixture.iterdir()):
+        differ = []
+        for path in sorted((fixture_set / case).iterdir()):
             if path.name == "config.toml":
                 former = swarmcov.apply_overrides(read_toml(path), FORMER_BEHAVIOUR)
                 assert former.to_dict() == config.to_dict()
                 continue
             assert path.name in files, path.name
-        differing[fixture_set.name] = [
-            p.name
-            for p in sorted(fixture.iterdir())
-            if p.name != "config.toml" and files[p.name] != p.read_bytes()
-        ]
-        if not differing[fixture_set.name]:
+            if files[path.name] != path.read_bytes():
+                differ.append(path.name)
+        if not differ:
             return
-    if len(sets) == 1 and (sets[0] / BLAS_FILE).is_file():
+        differing[fixture_set.name] = differ
+    if recorded:
         pytest.fail(f"{case}: files differ from the fixture of this BLAS: {differing}")
     pytest.skip(
         f"no fixture set for this machine's BLAS ({blas_configuration()}); the sets there "

@@ -48,7 +48,7 @@ from ._kernels import (
     hrvo_select,
     navigate_step,
 )
-from .safety import MARGIN_REL, MAX_SWEEPS, safe_velocities, safety_margin
+from .safety import MARGIN_REL, MAX_SWEEPS, _dot2, safe_velocities, safety_margin
 
 __all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
 
@@ -367,8 +367,7 @@ class HRVONavigator:
 
 
 def _clip_speed(v: np.ndarray, vmax: float) -> np.ndarray:
-    # x * x + y * y as the kernels round it (einsum may fuse the multiply and add)
-    speed = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+    speed = np.sqrt(_dot2(v, v))  # x * x + y * y as the kernels round it
     over = speed > vmax
     if not np.any(over):
         return v

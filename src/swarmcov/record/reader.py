@@ -88,7 +88,7 @@ def _arrow_table(path: Path, width: int) -> np.ndarray | None:
         return None
     if table.num_rows == 0:
         return None  # (np.loadtxt's shape for a header without rows)
-    return np.column_stack([table.column(n).to_numpy() for n in names]).astype(np.float64)
+    return np.column_stack([table.column(n).to_numpy() for n in names])
 
 
 def _integers(path: Path, name: str, values: np.ndarray) -> np.ndarray:

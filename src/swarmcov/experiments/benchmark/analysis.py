@@ -150,11 +150,12 @@ def collect(
     columns = [*RESULT_COLUMNS[:7], *marks, *RESULT_COLUMNS[7:]]
     status = {r.spec.run_id: (r.status, r.error) for r in records}
     times = curve_times(bench)
-    done = [s.run_id for s in bench.runs() if status.get(s.run_id, ("pending",))[0] == "ok"]
+    specs = bench.runs()
+    done = [s.run_id for s in specs if status.get(s.run_id, ("pending",))[0] == "ok"]
     measured_runs = _measure_all(bench, [runs_dir / r for r in done], processes)
     measures = dict(zip(done, measured_runs, strict=True))
     rows, curves = [], []
-    for spec in bench.runs():
+    for spec in specs:
         params = spec.param_dict()
         st, err = status.get(spec.run_id, ("pending", ""))
         row: dict[str, Any] = {
