@@ -161,12 +161,21 @@ _BOUND_TOL = 1e-9
 # Region buffers are padded to a multiple of this many regions (with empty ones), so that the
 # branch-free validity test runs in whole vector lanes.
 _PAD = 8
+# The fallback ranks its samples by this many nearest regions first.
+_FALLBACK_FIRST = 4
+# Vector lanes of the intersection rows (4 doubles in 256 bits).
+_LANES = 4
 # Rows of the region buffer (one column per region): apex, right side, left side, centre
 # (or wall normal, or a segment's first end), radius (or wall gap), time horizon, kind; a
 # segment's second end (the centre again for the other kinds), the unit normal of its line
 # toward the robot and the distance of its capsule's near face (zero for the other kinds).
 _AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND, _BX, _BY, _NX, _NY, _HF = range(16)
 _NREG = 16
+# Rows after _NREG: compact copies of the truncated cones (columns 0 .. nt - 1, padded to a
+# multiple of _TPAD with empty regions), tested apart from the plain ones; _TJ: their index.
+_TAX, _TAY, _TS1X, _TS1Y, _TS2X, _TS2Y, _TUX, _TUY, _TRAD, _THOR, _TJ = range(16, 27)
+_NREG_ALL = 27
+_TPAD = 4
 # Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound),
 # candidates (point, squared distance to v_des) and one row of pair intersections; of the
 # integer one: kept sides' cones, candidates' regions.
@@ -221,17 +230,34 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
     return vbx + s * s2x, vby + s * s2y
 
 
+@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
+def _at_or_beyond(cc, lim, wu, disc):
+    """``cc >= lim * (wu + sqrt(disc))`` for ``lim > 0``, ``disc >= 0``, without the root:
+    the first collision of a ray ``t w`` with a disc (``wu = w . u``, ``cc = |u|^2 - R^2``,
+    ``disc = wu^2 - |w|^2 cc``), at ``t = cc / (wu + sqrt(disc))``, comes at ``lim`` or later."""
+    a = cc - lim * wu
+    return (a >= 0.0) & (a * a >= lim * lim * disc)
+
+
 @_kernel(_F2, _I8, _I8, _I8, _F2R, error_model="numpy", fastmath=_FAST)
 def _inverse_collision_times(buf, row, nq, k, reg):
     """``buf[row + 2, q] = 1 / tc(v_q)`` for ``q < nq``: inverse of the earliest collision
     time of velocity ``v_q = (buf[row, q], buf[row + 1, q])`` over the ``k`` regions ``reg``
-    (0: never; ``inf``: in contact and approaching).
+    (0: never; ``inf``: in contact and approaching)."""
+    for q in range(nq):
+        buf[row + 2, q] = 0.0
+    _inverse_times_over(buf, row, nq, 0, k, reg)
+
+
+@_kernel(_F2, _I8, _I8, _I8, _I8, _F2R, error_model="numpy", fastmath=_FAST)
+def _inverse_times_over(buf, row, nq, j0, j1, reg):
+    """``buf[row + 2, q]`` raised to the inverse collision time of ``v_q`` with the regions
+    ``j0 .. j1 - 1`` where that is larger (:func:`_inverse_collision_times`; the maximum is
+    exact, so the regions may come in any grouping).
 
     Inverse times need no division per velocity, and the loops vectorise.
     """
-    for q in range(nq):
-        buf[row + 2, q] = 0.0
-    for j in range(k):
+    for j in range(j0, j1):
         ux = reg[_UX, j]
         uy = reg[_UY, j]
         rj = reg[_RAD, j]
@@ -670,6 +696,15 @@ def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
             work[_LB, na] = lbm
             iwork[_LC, na] = j
             na += 1
+    # empty sides after the last (parallel to everything: no intersection), so that rows of
+    # intersections can run in whole vector lanes
+    for q in range(na, na + _LANES):
+        work[_LX, q] = 1.0
+        work[_LY, q] = 0.0
+        work[_LAX, q] = 0.0
+        work[_LAY, q] = 0.0
+        work[_LB, q] = np.inf
+        iwork[_LC, q] = -1
     return na
 
 
@@ -680,8 +715,8 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
     written as in :func:`_single_candidates` (``iwork[_CE]``, ``iwork[_CF]``: the two cones).
     Stops before a row that might not fit; returns ``(number written, next ia)``."""
     cap = work.shape[1]
-    m = 0
-    while ia < na - 1 and m + na <= cap:
+    m = np.uint64(0)  # (unsigned: the stores below need no wraparound)
+    while ia < na - 1 and m + np.uint64(na) <= np.uint64(cap):
         if work[_LB, ia] <= best:
             ca = iwork[_LC, ia]
             ax = work[_LAX, ia]
@@ -691,8 +726,10 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
             lo2 = ia + 1
             if iwork[_LC, lo2] == ca:
                 lo2 += 1
-            # the row's intersections (vectorised: unsigned indices need no wraparound)
-            for ib in range(np.uint64(lo2), np.uint64(na)):
+            # the row's intersections, in whole vector lanes (the sides after the last are
+            # empty): no scalar remainder loop (vectorised: unsigned indices need no wraparound)
+            hi = lo2 + (na - lo2 + _LANES - 1) // _LANES * _LANES
+            for ib in range(np.uint64(lo2), np.uint64(hi)):
                 fx = work[_LX, ib]
                 fy = work[_LY, ib]
                 d = ex * fy - ey * fx
@@ -716,38 +753,9 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
                 work[_CD, m] = dd
                 iwork[_CE, m] = ca
                 iwork[_CF, m] = iwork[_LC, ib]
-                m += dd < best
+                m += np.uint64(dd < best)
         ia += 1
-    return m, ia
-
-
-@_kernel(_F8, _F8, _I8, _I8, _I8, _I8, _F2R, error_model="numpy", fastmath=_FAST)
-def _truncated_hits(cx, cy, e1, e2, lo, hi, reg):
-    """Number of the regions ``lo .. hi - 1`` but ``e1``, ``e2`` holding the velocity
-    ``(cx, cy)`` strictly inside, truncated cones counting only the collisions within their
-    horizon (the loop of :func:`choose_velocity` for the regions after the first ``_PAD``)."""
-    hit = 0
-    for j in range(lo, hi):
-        px = cx - reg[_AX, j]
-        py = cy - reg[_AY, j]
-        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-        )
-        ux = reg[_UX, j]
-        uy = reg[_UY, j]
-        hj = reg[_HOR, j]
-        wu = px * ux + py * uy
-        cc = ux * ux + uy * uy - reg[_RAD, j] * reg[_RAD, j]
-        disc = wu * wu - (px * px + py * py) * cc
-        late = (
-            (hj < np.inf)
-            & (wu > 0.0)
-            & (cc > 0.0)
-            & (disc >= 0.0)
-            & (cc >= hj * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(max(disc, 0.0))))
-        )
-        hit += 1 if inside & (not late) & (j != e1) & (j != e2) else 0
-    return hit
+    return np.int64(m), ia
 
 
 @_kernel(_F8, _F8, _I8, _I8, _I8, _I8, _F2R, error_model="numpy", fastmath=_STRICT)
@@ -773,14 +781,14 @@ def _capsule_hits(cx, cy, e1, e2, lo, hi, reg):
         cc = ux * ux + uy * uy - r2
         disc = wu * wu - ww * cc
         early = (wu > 0.0) & (cc > 0.0) & (disc >= 0.0)
-        early = early & (cc < lim * (wu + math.sqrt(max(disc, 0.0))))
+        early = early & (not _at_or_beyond(cc, lim, wu, disc))
         vx = reg[_BX, j]
         vy = reg[_BY, j]
         wu = px * vx + py * vy
         cc = vx * vx + vy * vy - r2
         disc = wu * wu - ww * cc
         early_b = (wu > 0.0) & (cc > 0.0) & (disc >= 0.0)
-        early = early | (early_b & (cc < lim * (wu + math.sqrt(max(disc, 0.0)))))
+        early = early | (early_b & (not _at_or_beyond(cc, lim, wu, disc)))
         # the face: reached after hf / wn, at a point between the ends
         hf = reg[_HF, j]
         wn = -(px * reg[_NX, j] + py * reg[_NY, j])
@@ -883,7 +891,7 @@ def _cap_candidates(qx, qy, rho, vdx, vdy, j, k, reg, vmax, vmax2, work, iwork):
     return m
 
 
-@_kernel(_F8, _F8, _I8, _F2R, _F8, _F8, _F2, _F2, _I2, error_model="numpy", fastmath=_FAST)
+@_kernel(_F8, _F8, _I8, _F2, _F8, _F8, _F2, _F2, _I2, error_model="numpy", fastmath=_FAST)
 def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     """HRVO choice (eq. 18-19) with the penalty fallback (eq. 20-21) among the ``k`` regions
     ``reg`` (as written by :func:`build_regions`). Returns ``(vx, vy, fell_back)``.
@@ -907,6 +915,35 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             trunc = True
         if reg[_KIND, j] == SEG and s0 == kp:
             s0 = j
+    # the truncated cones before the segments, copied together (their test is the costly one)
+    nt = 0
+    for j in range(s0):
+        if reg[_HOR, j] < np.inf:
+            reg[_TAX, nt] = reg[_AX, j]
+            reg[_TAY, nt] = reg[_AY, j]
+            reg[_TS1X, nt] = reg[_S1X, j]
+            reg[_TS1Y, nt] = reg[_S1Y, j]
+            reg[_TS2X, nt] = reg[_S2X, j]
+            reg[_TS2Y, nt] = reg[_S2Y, j]
+            reg[_TUX, nt] = reg[_UX, j]
+            reg[_TUY, nt] = reg[_UY, j]
+            reg[_TRAD, nt] = reg[_RAD, j]
+            reg[_THOR, nt] = reg[_HOR, j]
+            reg[_TJ, nt] = j
+            nt += 1
+    ntp = (nt + _TPAD - 1) // _TPAD * _TPAD
+    for j in range(nt, ntp):
+        reg[_TAX, j] = 0.0
+        reg[_TAY, j] = 0.0
+        reg[_TS1X, j] = 1.0
+        reg[_TS1Y, j] = 0.0
+        reg[_TS2X, j] = 1.0
+        reg[_TS2Y, j] = 0.0
+        reg[_TUX, j] = 0.0
+        reg[_TUY, j] = 0.0
+        reg[_TRAD, j] = 0.0
+        reg[_THOR, j] = np.inf
+        reg[_TJ, j] = -1.0
     vdx = pref_x
     vdy = pref_y
     fell = False
@@ -984,31 +1021,49 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
                 # number of regions but e1, e2 holding (cx, cy) strictly inside
                 hit = 0
                 if trunc:
-                    # a loop of constant length (the regions from s0 on masked), unrolled
-                    # and vectorised: the vector loop of a variable length runs 16 at a time
+                    # plain regions first (constant length, masked, vectorised), then the
+                    # truncated cones, which only count collisions within their horizon
                     for j in range(_PAD):
                         px = cx - reg[_AX, j]
                         py = cy - reg[_AY, j]
                         inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
                             _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
                         )
-                        # a truncated cone only counts collisions within its horizon
-                        ux = reg[_UX, j]
-                        uy = reg[_UY, j]
-                        hj = reg[_HOR, j]
-                        wu = px * ux + py * uy
-                        cc = ux * ux + uy * uy - reg[_RAD, j] * reg[_RAD, j]
-                        disc = wu * wu - (px * px + py * py) * cc
-                        late = (
-                            (hj < np.inf)
-                            & (wu > 0.0)
-                            & (cc > 0.0)
-                            & (disc >= 0.0)
-                            & (cc >= hj * (1.0 - _HORIZON_TOL) * (wu + math.sqrt(max(disc, 0.0))))
-                        )
-                        hit += 1 if inside & (not late) & (j < s0) & (j != e1) & (j != e2) else 0
-                    if hit == 0 and s0 > _PAD:
-                        hit = _truncated_hits(cx, cy, e1, e2, _PAD, s0, reg)
+                        plain = (j < s0) & (reg[_HOR, j] == np.inf)
+                        hit += 1 if inside & plain & (j != e1) & (j != e2) else 0
+                    if hit == 0:
+                        for j in range(_PAD, s0):
+                            px = cx - reg[_AX, j]
+                            py = cy - reg[_AY, j]
+                            inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+                                _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                            )
+                            plain = reg[_HOR, j] == np.inf
+                            hit += 1 if inside & plain & (j != e1) & (j != e2) else 0
+                    if hit == 0 and nt > 0:
+                        f1 = float(e1)
+                        f2 = float(e2)
+                        for j in range(ntp):
+                            px = cx - reg[_TAX, j]
+                            py = cy - reg[_TAY, j]
+                            inside = (_det(reg[_TS2X, j], reg[_TS2Y, j], px, py) < 0.0) & (
+                                _det(reg[_TS1X, j], reg[_TS1Y, j], px, py) > 0.0
+                            )
+                            ux = reg[_TUX, j]
+                            uy = reg[_TUY, j]
+                            hj = reg[_THOR, j]
+                            wu = px * ux + py * uy
+                            cc = ux * ux + uy * uy - reg[_TRAD, j] * reg[_TRAD, j]
+                            disc = wu * wu - (px * px + py * py) * cc
+                            late = (
+                                (hj < np.inf)
+                                & (wu > 0.0)
+                                & (cc > 0.0)
+                                & (disc >= 0.0)
+                                & _at_or_beyond(cc, hj * (1.0 - _HORIZON_TOL), wu, disc)
+                            )
+                            tj = reg[_TJ, j]
+                            hit += 1 if inside & (not late) & (tj != f1) & (tj != f2) else 0
                     if hit == 0 and s0 < kp:
                         hit = _capsule_hits(cx, cy, e1, e2, s0, kp, reg)
                 else:
@@ -1062,7 +1117,38 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             work[0, m] = sx
             work[1, m] = sy
             m += not math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2) > cut
-        _inverse_collision_times(work, 0, m, k, reg)
+        # the nearest regions first (the neighbours come nearest first); a sample whose
+        # penalty with them alone exceeds a penalty reached already cannot win (the
+        # penalty only grows with more regions, rounding included)
+        kf = min(k, _FALLBACK_FIRST)
+        _inverse_collision_times(work, 0, m, kf, reg)
+        if kf < k and m > 0:
+            qs = -1
+            low = np.inf
+            for q in range(m):
+                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                if pen < low:
+                    low = pen
+                    qs = q
+            bound = bestp
+            if qs >= 0:
+                work[3, 0] = work[0, qs]
+                work[4, 0] = work[1, qs]
+                _inverse_collision_times(work, 3, 1, k, reg)
+                if work[5, 0] != np.inf:
+                    pen = w * work[5, 0] + math.sqrt(
+                        (work[3, 0] - vdx) ** 2 + (work[4, 0] - vdy) ** 2
+                    )  # fmt: skip
+                    bound = min(bound, pen)
+            mm = 0
+            for q in range(m):
+                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                work[0, mm] = work[0, q]
+                work[1, mm] = work[1, q]
+                work[2, mm] = work[2, q]
+                mm += not pen > bound
+            m = mm
+            _inverse_times_over(work, 0, m, kf, k, reg)
         for q in range(m):
             if work[2, q] != np.inf:
                 pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
@@ -1078,7 +1164,7 @@ def region_buffers(cap, samples, vmax, segments):
     """Buffers of :func:`build_regions` and :func:`choose_velocity` for up to ``cap`` regions
     (``segments``: some may be segments or truncated): ``(reg, samp, work, iwork)``."""
     capp = (cap + _PAD - 1) // _PAD * _PAD
-    reg = np.empty((_NREG, capp))
+    reg = np.empty((_NREG_ALL, capp + _TPAD))
     ns = samples.shape[0]
     samp = np.empty((3, ns + 1))
     for q in range(ns):  # (loops, not slice assignments: those compile a shape check)
@@ -1310,21 +1396,6 @@ def sorted_points(p, order):
     return sxy
 
 
-@_kernel(_I8, _I8, _I8, _F8, _F8, _F2R, _I1R, _F8, _B1, _I8, _F1, _I1)
-def _gather(q0, q1, i, px, py, sxy, order, d2max, closed, m, buf_d2, buf_j):
-    """Append the robots ``order[q0:q1]`` but ``i`` within ``d2max`` (squared; included when
-    ``closed``) to the candidates ``buf_d2``, ``buf_j`` (branch-free); returns their number."""
-    for q in range(np.uint64(q0), np.uint64(q1)):
-        dx = sxy[0, q] - px
-        dy = sxy[1, q] - py
-        d2 = dx * dx + dy * dy
-        j = order[q]
-        buf_d2[m] = d2
-        buf_j[m] = j
-        m += ((d2 < d2max) | (closed & (d2 == d2max))) & (j != i)
-    return m
-
-
 @_kernel(_I8, _F2R, _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F8, _I8, _I1, _F1, _I1)
 def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d2, buf_j):
     """Neighbours of robot ``i`` (see the module docstring) written to ``out_j``; returns
@@ -1351,24 +1422,30 @@ def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d
         xhi = min(hx + rho, nx - 1)
         for gy in range(max(hy - rho, 0), min(hy + rho, ny - 1) + 1):
             row = nx * gy
-            if gy == hy - rho or gy == hy + rho:
-                m = _gather(
-                    start[row + xlo], start[row + xhi + 1], i, px, py, sxy, order, d2max,
-                    not limited, m, buf_d2, buf_j,
-                )  # fmt: skip
-            else:
-                if hx - rho >= 0:
-                    c = row + hx - rho
-                    m = _gather(
-                        start[c], start[c + 1], i, px, py, sxy, order, d2max, not limited, m,
-                        buf_d2, buf_j,
-                    )  # fmt: skip
-                if hx + rho <= nx - 1:
-                    c = row + hx + rho
-                    m = _gather(
-                        start[c], start[c + 1], i, px, py, sxy, order, d2max, not limited, m,
-                        buf_d2, buf_j,
-                    )  # fmt: skip
+            # the row's cells of the ring: one run (top and bottom rows) or its two ends
+            whole = gy == hy - rho or gy == hy + rho
+            for part in range(1 if whole else 2):
+                q0 = 0
+                q1 = 0
+                if whole:
+                    q0 = start[row + xlo]
+                    q1 = start[row + xhi + 1]
+                elif part == 0:
+                    if hx - rho >= 0:
+                        q0 = start[row + hx - rho]
+                        q1 = start[row + hx - rho + 1]
+                elif hx + rho <= nx - 1:
+                    q0 = start[row + hx + rho]
+                    q1 = start[row + hx + rho + 1]
+                # append the robots but i within d2max (branch-free; closed: d2max included)
+                for q in range(np.uint64(q0), np.uint64(q1)):
+                    dx = sxy[0, q] - px
+                    dy = sxy[1, q] - py
+                    d2 = dx * dx + dy * dy
+                    j = order[q]
+                    buf_d2[m] = d2
+                    buf_j[m] = j
+                    m += ((d2 < d2max) | ((not limited) & (d2 == d2max))) & (j != i)
         # every point outside the visited block is at least `bound` away
         bound = np.inf
         if hx - rho > 0:
