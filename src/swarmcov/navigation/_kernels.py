@@ -174,7 +174,11 @@ _NREG = 16
 # Rows after _NREG: compact copies of the truncated cones (columns 0 .. nt - 1, padded to a
 # multiple of _TPAD with empty regions), tested apart from the plain ones; _TJ: their index.
 _TAX, _TAY, _TS1X, _TS1Y, _TS2X, _TS2Y, _TUX, _TUY, _TRAD, _THOR, _TJ = range(16, 27)
-_NREG_ALL = 27
+# Then, when some regions are truncated or segments, a copy of rows _AX .. _S2Y (from row
+# _PLAIN on) where only the plain regions (no horizon, no segment) keep their sides and the
+# others are empty: their plain test is that of the regions without a horizon.
+_PLAIN = 27
+_NREG_ALL = 33
 _TPAD = 4
 # Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound),
 # candidates (point, squared distance to v_des) and one row of pair intersections; of the
@@ -765,12 +769,14 @@ def _capsule_hits(cx, cy, e1, e2, lo, hi, reg):
     truncated region counts the first collision with its capsule (both end discs and the face)
     within its horizon (a circle's capsule is its disc)."""
     hit = 0
-    for j in range(lo, hi):
+    # from a whole vector lane on (the regions before lo masked): no scalar remainder loop
+    for j in range(lo // _LANES * _LANES, hi):
         px = cx - reg[_AX, j]
         py = cy - reg[_AY, j]
         inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
             _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
         )
+        inside = inside & (j >= lo)
         hj = reg[_HOR, j]
         lim = hj * (1.0 - _HORIZON_TOL)
         r2 = reg[_RAD, j] * reg[_RAD, j]
@@ -932,6 +938,20 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             reg[_TJ, nt] = j
             nt += 1
     ntp = (nt + _TPAD - 1) // _TPAD * _TPAD
+    pb = 0  # the first row of the plain regions' apex and sides
+    if trunc:
+        pb = _PLAIN
+        for j in range(kp):
+            if j < s0 and reg[_HOR, j] == np.inf:
+                for row in range(_S2Y + 1):
+                    reg[_PLAIN + row, j] = reg[row, j]
+            else:
+                reg[_PLAIN + _AX, j] = 0.0
+                reg[_PLAIN + _AY, j] = 0.0
+                reg[_PLAIN + _S1X, j] = 1.0
+                reg[_PLAIN + _S1Y, j] = 0.0
+                reg[_PLAIN + _S2X, j] = 1.0
+                reg[_PLAIN + _S2Y, j] = 0.0
     for j in range(nt, ntp):
         reg[_TAX, j] = 0.0
         reg[_TAY, j] = 0.0
@@ -1018,72 +1038,52 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
                 cy = work[_CY, q]
                 e1 = iwork[_CE, q]
                 e2 = iwork[_CF, q]
-                # number of regions but e1, e2 holding (cx, cy) strictly inside
+                # number of regions but e1, e2 holding (cx, cy) strictly inside: the plain
+                # ones first, the first _PAD (the nearest neighbours, most often the blocking
+                # ones) before the others, then the truncated cones, which only count the
+                # collisions within their horizon, then the segments
                 hit = 0
-                if trunc:
-                    # plain regions first (constant length, masked, vectorised), then the
-                    # truncated cones, which only count collisions within their horizon
-                    for j in range(_PAD):
-                        px = cx - reg[_AX, j]
-                        py = cy - reg[_AY, j]
-                        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-                        )
-                        plain = (j < s0) & (reg[_HOR, j] == np.inf)
-                        hit += 1 if inside & plain & (j != e1) & (j != e2) else 0
-                    if hit == 0:
-                        for j in range(_PAD, s0):
-                            px = cx - reg[_AX, j]
-                            py = cy - reg[_AY, j]
-                            inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                                _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-                            )
-                            plain = reg[_HOR, j] == np.inf
-                            hit += 1 if inside & plain & (j != e1) & (j != e2) else 0
-                    if hit == 0 and nt > 0:
-                        f1 = float(e1)
-                        f2 = float(e2)
-                        for j in range(ntp):
-                            px = cx - reg[_TAX, j]
-                            py = cy - reg[_TAY, j]
-                            inside = (_det(reg[_TS2X, j], reg[_TS2Y, j], px, py) < 0.0) & (
-                                _det(reg[_TS1X, j], reg[_TS1Y, j], px, py) > 0.0
-                            )
-                            ux = reg[_TUX, j]
-                            uy = reg[_TUY, j]
-                            hj = reg[_THOR, j]
-                            wu = px * ux + py * uy
-                            cc = ux * ux + uy * uy - reg[_TRAD, j] * reg[_TRAD, j]
-                            disc = wu * wu - (px * px + py * py) * cc
-                            late = (
-                                (hj < np.inf)
-                                & (wu > 0.0)
-                                & (cc > 0.0)
-                                & (disc >= 0.0)
-                                & _at_or_beyond(cc, hj * (1.0 - _HORIZON_TOL), wu, disc)
-                            )
-                            tj = reg[_TJ, j]
-                            hit += 1 if inside & (not late) & (tj != f1) & (tj != f2) else 0
-                    if hit == 0 and s0 < kp:
-                        hit = _capsule_hits(cx, cy, e1, e2, s0, kp, reg)
-                else:
-                    # the first _PAD regions (the nearest neighbours, most often the blocking
-                    # ones) first, the others only if none of them holds the point
-                    for j in range(min(kp, _PAD)):
-                        px = cx - reg[_AX, j]
-                        py = cy - reg[_AY, j]
-                        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
+                for j in range(min(kp, _PAD)):
+                    px = cx - reg[pb + _AX, j]
+                    py = cy - reg[pb + _AY, j]
+                    inside = (_det(reg[pb + _S2X, j], reg[pb + _S2Y, j], px, py) < 0.0) & (
+                        _det(reg[pb + _S1X, j], reg[pb + _S1Y, j], px, py) > 0.0
+                    )
+                    hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0:
+                    for j in range(_PAD, kp):
+                        px = cx - reg[pb + _AX, j]
+                        py = cy - reg[pb + _AY, j]
+                        inside = (_det(reg[pb + _S2X, j], reg[pb + _S2Y, j], px, py) < 0.0) & (
+                            _det(reg[pb + _S1X, j], reg[pb + _S1Y, j], px, py) > 0.0
                         )
                         hit += 1 if inside & (j != e1) & (j != e2) else 0
-                    if hit == 0:
-                        for j in range(_PAD, kp):
-                            px = cx - reg[_AX, j]
-                            py = cy - reg[_AY, j]
-                            inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
-                                _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
-                            )
-                            hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0 and nt > 0:
+                    f1 = float(e1)
+                    f2 = float(e2)
+                    for j in range(ntp):
+                        px = cx - reg[_TAX, j]
+                        py = cy - reg[_TAY, j]
+                        inside = (_det(reg[_TS2X, j], reg[_TS2Y, j], px, py) < 0.0) & (
+                            _det(reg[_TS1X, j], reg[_TS1Y, j], px, py) > 0.0
+                        )
+                        ux = reg[_TUX, j]
+                        uy = reg[_TUY, j]
+                        hj = reg[_THOR, j]
+                        wu = px * ux + py * uy
+                        cc = ux * ux + uy * uy - reg[_TRAD, j] * reg[_TRAD, j]
+                        disc = wu * wu - (px * px + py * py) * cc
+                        late = (
+                            (hj < np.inf)
+                            & (wu > 0.0)
+                            & (cc > 0.0)
+                            & (disc >= 0.0)
+                            & _at_or_beyond(cc, hj * (1.0 - _HORIZON_TOL), wu, disc)
+                        )
+                        tj = reg[_TJ, j]
+                        hit += 1 if inside & (not late) & (tj != f1) & (tj != f2) else 0
+                if hit == 0 and trunc and s0 < kp:
+                    hit = _capsule_hits(cx, cy, e1, e2, s0, kp, reg)
                 if hit == 0:
                     best = work[_CD, q]
                     bx = cx
@@ -1114,9 +1114,11 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
         for q in range(n1, ns + 1):
             sx = samp[0, q]
             sy = samp[1, q]
+            dist = math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2)
             work[0, m] = sx
             work[1, m] = sy
-            m += not math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2) > cut
+            work[6, m] = dist
+            m += not dist > cut
         # the nearest regions first (the neighbours come nearest first); a sample whose
         # penalty with them alone exceeds a penalty reached already cannot win (the
         # penalty only grows with more regions, rounding included)
@@ -1126,7 +1128,7 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             qs = -1
             low = np.inf
             for q in range(m):
-                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                pen = w * work[2, q] + work[6, q]
                 if pen < low:
                     low = pen
                     qs = q
@@ -1136,22 +1138,20 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
                 work[4, 0] = work[1, qs]
                 _inverse_collision_times(work, 3, 1, k, reg)
                 if work[5, 0] != np.inf:
-                    pen = w * work[5, 0] + math.sqrt(
-                        (work[3, 0] - vdx) ** 2 + (work[4, 0] - vdy) ** 2
-                    )  # fmt: skip
-                    bound = min(bound, pen)
+                    bound = min(bound, w * work[5, 0] + work[6, qs])
             mm = 0
             for q in range(m):
-                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                pen = w * work[2, q] + work[6, q]
                 work[0, mm] = work[0, q]
                 work[1, mm] = work[1, q]
                 work[2, mm] = work[2, q]
+                work[6, mm] = work[6, q]
                 mm += not pen > bound
             m = mm
             _inverse_times_over(work, 0, m, kf, k, reg)
         for q in range(m):
             if work[2, q] != np.inf:
-                pen = w * work[2, q] + math.sqrt((work[0, q] - vdx) ** 2 + (work[1, q] - vdy) ** 2)
+                pen = w * work[2, q] + work[6, q]
                 if pen < bestp:
                     bestp = pen
                     bx = work[0, q]
