@@ -686,20 +686,18 @@ def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
             qx = vdx - ax
             qy = vdy - ay
             t = max(-(ax * sx + ay * sy), 0.0)
-            if (ax + t * sx) ** 2 + (ay + t * sy) ** 2 > vmax2 + slack:
-                continue  # the ray misses the speed disc
+            # (kept when the ray meets the speed disc; written always, counted if kept)
+            meets = not (ax + t * sx) ** 2 + (ay + t * sy) ** 2 > vmax2 + slack
             t = max(qx * sx + qy * sy, 0.0)
             lb = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
             lbm = lb - slack - _BOUND_TOL * lb
-            if lbm > best:
-                continue
             work[_LX, na] = sx
             work[_LY, na] = sy
             work[_LAX, na] = ax
             work[_LAY, na] = ay
             work[_LB, na] = lbm
             iwork[_LC, na] = j
-            na += 1
+            na += meets & (not lbm > best)
     # empty sides after the last (parallel to everything: no intersection), so that rows of
     # intersections can run in whole vector lanes
     for q in range(na, na + _LANES):
