@@ -1,4 +1,4 @@
-"""Run the five speed and scale benchmarks and print one table of their target lines.
+"""Run the six speed and scale benchmarks and print one table of their target lines.
 
 Each benchmark runs as its own process (as a user would run it) and prints its own table with
 the baseline measured in the same run; this script keeps its target lines (a benchmark is met
@@ -9,7 +9,9 @@ when every one of its lines is):
 3. ``bench_navigation.py --only --sizes 250``: at most 2x pyrvo per step, all arrive, no overlap;
 4. ``bench_mission.py``: Scenario 2 and the office with 16 robots at a real-time factor of at
    least 100;
-5. ``bench_swarm.py``: swarm256 in under 15 minutes and 4 GiB with zero collisions.
+5. ``bench_swarm.py``: swarm256 in under 15 minutes and 4 GiB with zero collisions;
+6. ``bench_navigation.py --scenario blocks``: RVO2's Blocks example at most 1.5x pyrvo per
+   step, every robot arrived, no overlap.
 
     python bench/targets.py            # under 2 minutes here
     python bench/targets.py --show     # also print every benchmark's full output
@@ -35,6 +37,7 @@ BENCHES = (
     ("3 navigator", ["bench_navigation.py", "--only", "--sizes", "250"]),
     ("4 mission", ["bench_mission.py"]),
     ("5 swarm", ["bench_swarm.py"]),
+    ("6 blocks", ["bench_navigation.py", "--scenario", "blocks"]),
 )
 
 _TARGET = re.compile(r"^#?\s*target\b.*$", re.IGNORECASE | re.MULTILINE)

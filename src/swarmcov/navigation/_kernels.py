@@ -1394,7 +1394,10 @@ def sorted_points(p, order):
     return sxy
 
 
-@_kernel(_I8, _F2R, _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F8, _I8, _I1, _F1, _I1)
+# (inlined into its callers: seven arrays per call would be reference-counted otherwise)
+@_kernel(
+    _I8, _F2R, _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F8, _I8, _I1, _F1, _I1, inline="always"
+)
 def knn_of(i, p, x0, y0, cs, nx, ny, start, order, sxy, dist, kmax, out_j, buf_d2, buf_j):
     """Neighbours of robot ``i`` (see the module docstring) written to ``out_j``; returns
     their number. ``sxy`` are the points in cell order (:func:`sorted_points`); ``buf_d2``,
