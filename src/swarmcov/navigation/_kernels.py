@@ -171,15 +171,17 @@ _LANES = 4
 # toward the robot and the distance of its capsule's near face (zero for the other kinds).
 _AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND, _BX, _BY, _NX, _NY, _HF = range(16)
 _NREG = 16
-# Rows after _NREG: compact copies of the truncated cones (columns 0 .. nt - 1, padded to a
-# multiple of _TPAD with empty regions), tested apart from the plain ones; _TJ: their index.
-_TAX, _TAY, _TS1X, _TS1Y, _TS2X, _TS2Y, _TUX, _TUY, _TRAD, _THOR, _TJ = range(16, 27)
+# Rows after _NREG: compact copies of the truncated cones' rows _AX .. _HOR (row _TRUNC + r
+# holds row r; columns 0 .. nt - 1, padded to whole vector lanes with empty regions), tested
+# apart from the plain ones; _TJ: their index.
+_TRUNC = _NREG
+_TAX, _TAY, _TS1X, _TS1Y, _TS2X, _TS2Y, _TUX, _TUY, _TRAD, _THOR = range(_TRUNC, _TRUNC + _HOR + 1)
+_TJ = _THOR + 1
 # Then, when some regions are truncated or segments, a copy of rows _AX .. _S2Y (from row
 # _PLAIN on) where only the plain regions (no horizon, no segment) keep their sides and the
 # others are empty: their plain test is that of the regions without a horizon.
-_PLAIN = 27
-_NREG_ALL = 33
-_TPAD = 4
+_PLAIN = _TJ + 1
+_NREG_ALL = _PLAIN + _S2Y + 1
 # Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound),
 # candidates (point, squared distance to v_des) and one row of pair intersections; of the
 # integer one: kept sides' cones, candidates' regions.
@@ -232,6 +234,18 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
         return vbx + s * s1x, vby + s * s1y
     s = 0.5 * _det(s1x, s1y, wx, wy) / d
     return vbx + s * s2x, vby + s * s2y
+
+
+@njit(cache=_CACHE, error_model="numpy", inline="always")
+def _put_empty(reg, base, j):
+    """Column ``j`` of rows ``base + _AX .. base + _S2Y``: apex 0 and equal sides, so that no
+    point is strictly inside."""
+    reg[base + _AX, j] = 0.0
+    reg[base + _AY, j] = 0.0
+    reg[base + _S1X, j] = 1.0
+    reg[base + _S1Y, j] = 0.0
+    reg[base + _S2X, j] = 1.0
+    reg[base + _S2Y, j] = 0.0
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
@@ -923,19 +937,18 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     nt = 0
     for j in range(s0):
         if reg[_HOR, j] < np.inf:
-            reg[_TAX, nt] = reg[_AX, j]
-            reg[_TAY, nt] = reg[_AY, j]
-            reg[_TS1X, nt] = reg[_S1X, j]
-            reg[_TS1Y, nt] = reg[_S1Y, j]
-            reg[_TS2X, nt] = reg[_S2X, j]
-            reg[_TS2Y, nt] = reg[_S2Y, j]
-            reg[_TUX, nt] = reg[_UX, j]
-            reg[_TUY, nt] = reg[_UY, j]
-            reg[_TRAD, nt] = reg[_RAD, j]
-            reg[_THOR, nt] = reg[_HOR, j]
+            for row in range(_HOR + 1):
+                reg[_TRUNC + row, nt] = reg[row, j]
             reg[_TJ, nt] = j
             nt += 1
-    ntp = (nt + _TPAD - 1) // _TPAD * _TPAD
+    ntp = (nt + _LANES - 1) // _LANES * _LANES
+    for j in range(nt, ntp):
+        _put_empty(reg, _TRUNC, j)
+        reg[_TUX, j] = 0.0
+        reg[_TUY, j] = 0.0
+        reg[_TRAD, j] = 0.0
+        reg[_THOR, j] = np.inf
+        reg[_TJ, j] = -1.0
     pb = 0  # the first row of the plain regions' apex and sides
     if trunc:
         pb = _PLAIN
@@ -944,24 +957,7 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
                 for row in range(_S2Y + 1):
                     reg[_PLAIN + row, j] = reg[row, j]
             else:
-                reg[_PLAIN + _AX, j] = 0.0
-                reg[_PLAIN + _AY, j] = 0.0
-                reg[_PLAIN + _S1X, j] = 1.0
-                reg[_PLAIN + _S1Y, j] = 0.0
-                reg[_PLAIN + _S2X, j] = 1.0
-                reg[_PLAIN + _S2Y, j] = 0.0
-    for j in range(nt, ntp):
-        reg[_TAX, j] = 0.0
-        reg[_TAY, j] = 0.0
-        reg[_TS1X, j] = 1.0
-        reg[_TS1Y, j] = 0.0
-        reg[_TS2X, j] = 1.0
-        reg[_TS2Y, j] = 0.0
-        reg[_TUX, j] = 0.0
-        reg[_TUY, j] = 0.0
-        reg[_TRAD, j] = 0.0
-        reg[_THOR, j] = np.inf
-        reg[_TJ, j] = -1.0
+                _put_empty(reg, _PLAIN, j)
     vdx = pref_x
     vdy = pref_y
     fell = False
@@ -1118,6 +1114,8 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
             work[1, m] = sy
             work[6, m] = dist
             m += not dist > cut
+        # (rows 0, 1: the samples, 2: their inverse collision time, 6: their distance to
+        # v_des; rows 3 to 5 of column 0: one sample with every region)
         # the nearest regions first (the neighbours come nearest first); a sample whose
         # penalty with them alone exceeds a penalty reached already cannot win (the
         # penalty only grows with more regions, rounding included)
@@ -1163,7 +1161,7 @@ def region_buffers(cap, samples, vmax, segments):
     """Buffers of :func:`build_regions` and :func:`choose_velocity` for up to ``cap`` regions
     (``segments``: some may be segments or truncated): ``(reg, samp, work, iwork)``."""
     capp = (cap + _PAD - 1) // _PAD * _PAD
-    reg = np.empty((_NREG_ALL, capp + _TPAD))
+    reg = np.empty((_NREG_ALL, capp))
     ns = samples.shape[0]
     samp = np.empty((3, ns + 1))
     for q in range(ns):  # (loops, not slice assignments: those compile a shape check)
