@@ -80,11 +80,19 @@ _SIGNATURES: dict[Any, tuple[Any, ...]] = {}
 _PENDING: set[Any] = set()
 
 
-def _kernel(*argtypes: Any, **options: Any) -> Callable[[Callable[..., Any]], Any]:
-    """``njit(cache=True, **options)`` compiled for the argument types ``argtypes`` only."""
+def _kernel(
+    *argtypes: Any, allocates: bool = False, **options: Any
+) -> Callable[[Callable[..., Any]], Any]:
+    """``njit(cache=True, **options)`` compiled for the argument types ``argtypes`` only.
+
+    A kernel that does not allocate arrays (``allocates=False``) is compiled without numba's
+    reference counting: otherwise each call of it counts its array arguments up on entry and
+    down on exit (atomic operations: about 4% of the Blocks benchmark's step time, results
+    unchanged). Compiling fails with a typing error if such a kernel does allocate."""
 
     def wrap(func: Callable[..., Any]) -> Any:
-        disp = njit(cache=_CACHE, **options)(func)
+        nrt = {} if allocates else {"_nrt": False}
+        disp = njit(cache=_CACHE, **options, **nrt)(func)
         _SIGNATURES[disp] = tuple(argtypes)
         _PENDING.add(disp)
         return disp
@@ -1156,7 +1164,7 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     return bx, by, fell
 
 
-@_kernel(_I8, _F2R, _F8, _B1, error_model="numpy", fastmath=_FAST)
+@_kernel(_I8, _F2R, _F8, _B1, error_model="numpy", fastmath=_FAST, allocates=True)
 def region_buffers(cap, samples, vmax, segments):
     """Buffers of :func:`build_regions` and :func:`choose_velocity` for up to ``cap`` regions
     (``segments``: some may be segments or truncated): ``(reg, samp, work, iwork)``."""
@@ -1179,7 +1187,7 @@ def region_buffers(cap, samples, vmax, segments):
 
 @_kernel(
     _F2R, _F2R, _F2R, _I1R, _I1R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 6, _F2R, _F8, _F8,
-    error_model="numpy", fastmath=_FAST,
+    error_model="numpy", fastmath=_FAST, allocates=True,
 )  # fmt: skip
 def hrvo_select(
     p, v, pref, indptr, indices, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r,
@@ -1218,7 +1226,7 @@ def hrvo_select(
     return out, fell_back
 
 
-@_kernel(_I2R)
+@_kernel(_I2R, allocates=True)
 def csr_from_knn(idx):
     """CSR ``(indptr (n+1,), indices)`` from a k-nearest query ``idx`` ``(n, k)`` of the
     points themselves (missing neighbours are ``n``; each point's own index is dropped)."""
@@ -1257,7 +1265,7 @@ def _pair_contact(qx, qy, ex, ey, c0):
     return max(s, 0.0)
 
 
-@_kernel(_F2R, _F2R, _F1, _I1R, _I1R, _F8, _I8, error_model="numpy")
+@_kernel(_F2R, _F2R, _F1, _I1R, _I1R, _F8, _I8, error_model="numpy", allocates=True)
 def scale_pairs(p, d, alpha, pi, pj, thr, max_sweeps):
     """Shrink the step fractions ``alpha`` (in place) until no listed pair comes closer than
     ``thr`` (or its current distance, when that is smaller) along the straight step.
@@ -1328,7 +1336,7 @@ def scale_pairs(p, d, alpha, pi, pj, thr, max_sweeps):
 CELLS_PER_ROBOT = 4.0
 
 
-@_kernel(_F2R, _F8)
+@_kernel(_F2R, _F8, allocates=True)
 def build_grid(p, cell):
     """Cell list of the points ``p`` ``(n, 2)`` with cells of side at least ``cell``.
 
@@ -1381,7 +1389,7 @@ _RANK_MAX = 64
 _INSERTION_MAX = 24
 
 
-@_kernel(_F2R, _I1R)
+@_kernel(_F2R, _I1R, allocates=True)
 def sorted_points(p, order):
     """Coordinates of the points in cell order, ``(2, n)``: the robots of a cell (and of a
     row of cells) are contiguous in it."""
@@ -1554,7 +1562,7 @@ def _sift_down(a, root, end):
     a[root] = x
 
 
-@_kernel(_F2R, _F8, _I8, _F8)
+@_kernel(_F2R, _F8, _I8, _F8, allocates=True)
 def grid_neighbors(p, dist, kmax, cell):
     """CSR ``(indptr (n+1,), indices)`` of every robot's neighbours via :func:`knn_of`."""
     n = p.shape[0]
@@ -1574,7 +1582,7 @@ def grid_neighbors(p, dist, kmax, cell):
     return indptr, indices[: indptr[n]]
 
 
-@_kernel(_F2R, _F8, _F8, _F8, _F8, _I8, _I8, _I1R, _I1R)
+@_kernel(_F2R, _F8, _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, allocates=True)
 def pairs_within(p, reach, x0, y0, cs, nx, ny, start, order):
     """Pairs ``(pi, pj)`` with ``i < j`` and ``|p_i - p_j| <= reach``, lexicographic order."""
     n = p.shape[0]
@@ -1752,7 +1760,7 @@ def _clip(x, y, vmax):
 
 @_kernel(
     _I8, _I8, _F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 6, _F2R, _F8, _F8, _F8, _I8,
-    _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F2, _B1A, error_model="numpy",
+    _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F2, _B1A, error_model="numpy", allocates=True,
 )  # fmt: skip
 def _select_stripe(
     first, stride, p, v, pref, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r,
@@ -1788,7 +1796,7 @@ def _select_stripe(
 
 @_kernel(
     _F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 7, _F2R, _F8, _F8, _F8, _I8, _I8, _F2,
-    error_model="numpy",
+    error_model="numpy", allocates=True,
 )  # fmt: skip
 def navigate_step(
     p,
