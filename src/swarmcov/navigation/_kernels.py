@@ -130,11 +130,12 @@ def _callees(kernel: Any) -> list[Any]:
 def compile_kernel(kernel: Any) -> None:
     """Compile ``kernel`` for its declared types (or load it from the cache), then close it to
     other types. Its callees are compiled first unless the kernel itself is cached (its cached
-    code holds theirs). Cheap once done."""
+    code holds theirs) and not inlined (its callers are compiled from its source, so they call
+    its callees themselves). Cheap once done."""
     if kernel not in _PENDING:
         return
     sig = _SIGNATURES[kernel]
-    if not kernel_cached(kernel):
+    if not kernel_cached(kernel) or kernel.targetoptions.get("inline") == "always":
         for callee in _callees(kernel):
             compile_kernel(callee)
     kernel.compile(sig)
@@ -1760,22 +1761,20 @@ def _clip(x, y, vmax):
 
 @_kernel(
     _I8, _I8, _F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 6, _F2R, _F8, _F8, _F8, _I8,
-    _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F2, _B1A, error_model="numpy", allocates=True,
+    _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F2, _B1A, _I1, _F1, _I1, _F2, _F2, _F2, _I2,
+    error_model="numpy",
 )  # fmt: skip
 def _select_stripe(
     first, stride, p, v, pref, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r,
-    tau_o, dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell,
+    tau_o, dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell, nb_j, buf_d2, buf_j,
+    reg, samp, work, iwork,
 ):  # fmt: skip
     """HRVO velocities (clipped, finite) of robots ``first, first + stride, ...`` into ``out``,
-    fallback flags into ``fell``; ``v`` and ``pref`` ``(n, 2)`` are clipped to ``vmax``."""
+    fallback flags into ``fell``; ``v`` and ``pref`` ``(n, 2)`` are clipped to ``vmax``.
+    ``nb_j``, ``buf_d2``, ``buf_j`` (length ``n``) are the neighbour search's scratch, ``reg``,
+    ``samp``, ``work``, ``iwork`` the choice's (:func:`region_buffers`): allocated by the caller,
+    so that this loop runs without reference counting."""
     n = p.shape[0]
-    m = obs.shape[0]
-    width = n if kmax < 0 else kmax
-    nb_j = np.empty(max(n, 1), np.int64)
-    buf_d2 = np.empty(max(n, 1))
-    buf_j = np.empty(max(n, 1), np.int64)
-    cap = min(width, n - 1) + m + 4 + seg.shape[0]
-    reg, samp, work, iwork = region_buffers(cap, samples, vmax, seg.shape[0] > 0)
     for i in range(first, n, stride):
         nn = 0
         if n > 1 and kmax != 0:
@@ -1857,9 +1856,16 @@ def navigate_step(
     if kmax >= n - 1:
         kmax = -1  # everyone within the distance, as the reference does
     fell = np.zeros(n, np.bool_)
+    width = n if kmax < 0 else kmax
+    nb_j = np.empty(max(n, 1), np.int64)
+    buf_d2 = np.empty(max(n, 1))
+    buf_j = np.empty(max(n, 1), np.int64)
+    cap = min(width, n - 1) + obs.shape[0] + 4 + seg.shape[0]
+    reg, samp, work, iwork = region_buffers(cap, samples, vmax, seg.shape[0] > 0)
     _select_stripe(
         0, 1, p, v, pref_c, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o,
-        dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell,
+        dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell, nb_j, buf_d2, buf_j, reg,
+        samp, work, iwork,
     )  # fmt: skip
     fallbacks = 0
     for i in range(n):
