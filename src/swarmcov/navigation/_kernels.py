@@ -1852,7 +1852,13 @@ def navigate_step(
         pref_c[i, 0], pref_c[i, 1] = _clip(pref[i, 0], pref[i, 1], vmax)
     reach_max = 2.0 * r + margin + 2.0 * vmax * dt * (1.0 + 1e-9) + margin
     x0, y0, cs, nx, ny, start, order = build_grid(p, reach_max * _CELL_SLACK)
-    sxy = sorted_points(p, order)
+    # the neighbour search has a grid of its own, of cells as wide as the neighbour distance
+    # (where that is finite and larger): a query then visits 3 x 3 cells, which costs less
+    # than the rings of the safety's finer cells (same neighbours)
+    gx0, gy0, gcs, gnx, gny, gstart, gorder = x0, y0, cs, nx, ny, start, order
+    if dist < np.inf and dist > reach_max:
+        gx0, gy0, gcs, gnx, gny, gstart, gorder = build_grid(p, dist * _CELL_SLACK)
+    sxy = sorted_points(p, gorder)
     if kmax >= n - 1:
         kmax = -1  # everyone within the distance, as the reference does
     fell = np.zeros(n, np.bool_)
@@ -1864,8 +1870,8 @@ def navigate_step(
     reg, samp, work, iwork = region_buffers(cap, samples, vmax, seg.shape[0] > 0)
     _select_stripe(
         0, 1, p, v, pref_c, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o,
-        dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell, nb_j, buf_d2, buf_j, reg,
-        samp, work, iwork,
+        dist, kmax, gx0, gy0, gcs, gnx, gny, gstart, gorder, sxy, out, fell, nb_j, buf_d2, buf_j,
+        reg, samp, work, iwork,
     )  # fmt: skip
     fallbacks = 0
     for i in range(n):
