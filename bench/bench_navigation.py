@@ -21,14 +21,16 @@ example's parameters (time horizons 5 and 5, the obstacles' vertices counter-clo
 the end, the minimum clearance to other robots and to the obstacles (recomputed with shapely;
 negative = overlap), the steps, and the stalled robot-steps by the mission's rule
 (:mod:`swarmcov.mission.recorder`: not arrived, nobody within 6 radii, net displacement over 20
-steps below 2 % of ``v_max dt`` per step). Target: ours at most 1.5 x pyrvo's step time, every
-robot arrived, no overlap.
+steps below 2 % of ``v_max dt`` per step). The lockstep run is repeated (``--repeats``, 3 by
+default; the trajectories must come out the same each time) and each side's step time is the
+median of its runs' medians: on a shared machine one run's ratio varies by about +-10%. Target:
+ours at most 1.5 x pyrvo's step time, every robot arrived, no overlap.
 
 Usage::
 
     python bench/bench_navigation.py                 # N = 8, 16, 32, 64, 128, 250
     python bench/bench_navigation.py --sizes 1000 4000   # adds these sizes
-    python bench/bench_navigation.py --scenario blocks
+    python bench/bench_navigation.py --scenario blocks   # 3 lockstep runs (--repeats)
 """
 
 from __future__ import annotations
@@ -200,20 +202,33 @@ def _min_pair_clearance(spec, positions):
     return min(float(_nearest(q).min()) for q in positions) - 2 * spec.radius
 
 
-def blocks_table(with_pyrvo):
+def blocks_table(with_pyrvo, repeats=3):
+    """The Blocks table from ``repeats`` lockstep runs: each side's step time is the median of
+    its per-run medians (the runs are identical but for the timings: checked)."""
     spec = blocks_spec()
-    runs = run_lockstep(spec, with_pyrvo)
+    per_run = [run_lockstep(spec, with_pyrvo) for _ in range(repeats)]
+    runs = per_run[0]
+    for k, other in enumerate(per_run):
+        for name, (traj, _) in runs.items():
+            if not np.array_equal(other[name][0], traj):
+                raise RuntimeError(f"{name}: run {k + 1} differs from run 1 (not reproducible)")
+        if with_pyrvo:
+            ours = other["swarmcov HRVO"][1]
+            theirs = other["pyrvo ORCA"][1]
+            print(f"run {k + 1}: swarmcov {ours:.3f} ms/step, pyrvo {theirs:.3f}, ratio", end=" ")
+            print(f"{ours / theirs:.2f}")
+    ms_of = {name: float(np.median([run[name][1] for run in per_run])) for name in runs}
     rows = [
         (
             name,
-            ms,
+            ms_of[name],
             _arrived_count(spec, traj[-1]),
             _min_pair_clearance(spec, traj),
             obstacle_clearance(spec, traj),
             len(traj) - 1,
             stalled_steps(spec, traj),
         )
-        for name, (traj, ms) in runs.items()
+        for name, (traj, _) in runs.items()
     ]
     head = (
         f"{'blocks (100 robots)':<20} | {'ms/step':>7} | {'arrived':>7} | {'robot clr':>9} "
@@ -229,7 +244,8 @@ def blocks_table(with_pyrvo):
     print(
         "arrived = within 20 of the goal at the end (RVO2's test); clr = min over the run of "
         "|p_i - p_j| - 2 r and of the distance to the blocks - r (negative: overlap); stalled = "
-        "robot-steps alone and still, short of the goal"
+        f"robot-steps alone and still, short of the goal; ms/step = median over {repeats} runs of "
+        "each run's median step time"
     )
     if with_pyrvo:
         ratio = rows[0][1] / rows[1][1]
@@ -260,15 +276,21 @@ def main(argv=None):
     parser.add_argument("--scenario", choices=("circle", "blocks"), default="circle")
     parser.add_argument("--sizes", type=int, nargs="*", default=[], help="extra robot counts")
     parser.add_argument("--no-pyrvo", action="store_true", help="time swarmcov only")
+    parser.add_argument(
+        "--repeats", type=int, default=3,
+        help="lockstep runs of --scenario blocks (step time: median of the runs' medians)",
+    )  # fmt: skip
     parser.add_argument("--only", action="store_true", help="only the --sizes, not 8..250")
     parser.add_argument(
         "--max-steps", type=int, default=None,
         help="cap the steps of every run (per-step time at large N; arrival is then partial)",
     )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats: must be at least 1, got {args.repeats}")
     if args.scenario == "blocks":
         with threadpool_limits(limits=1):
-            blocks_table(not args.no_pyrvo)
+            blocks_table(not args.no_pyrvo, args.repeats)
         return
     base = [] if args.only else list(DEFAULT_SIZES)
     sizes = base + [s for s in args.sizes if s not in base]
