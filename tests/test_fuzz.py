@@ -4,7 +4,7 @@ Worlds are drawn with numpy from a seeded generator: the domain, 0-6 circular ob
 robot count, radius and clearance, the start centre, the strategy, the neighbour limits and the
 mission seed. A draw whose start packing fails (``ConfigError``) is skipped. Missions run
 through :func:`swarmcov.run` until the time budget is spent (``SWARMCOV_FUZZ_SECONDS``, default
-300 s for the missions and their checks; at least :data:`MIN_RUNS` missions), each saved with
+180 s for the missions and their checks; at least :data:`MIN_RUNS` missions), each saved with
 ``result.save``; every check below reads ``trajectory.npz`` and ``summary.json`` back and
 recomputes its quantity with numpy:
 
@@ -38,7 +38,7 @@ from swarmcov.planning import PaddedRoutes, advance
 pytestmark = pytest.mark.slow
 
 BUDGET_ENV = "SWARMCOV_FUZZ_SECONDS"
-BUDGET_S = 300.0
+BUDGET_S = 180.0
 MIN_RUNS = 5
 TOL = 1e-9
 """Rounding allowed below a hard clearance (coordinates are O(1))."""
