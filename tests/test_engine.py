@@ -261,6 +261,57 @@ def test_a_robot_that_cannot_move_is_counted_stalled() -> None:
     assert result.summary()["stalled_steps"] == int(expected.sum()) > 0
 
 
+@pytest.mark.parametrize("n", [1, 2, 5, 16, 40])
+def test_nearest_distances_of_steps_equal_the_kd_tree_of_each_step(monkeypatch, n) -> None:
+    """The batched robot distances are cKDTree's, to the bit, with blocks of a few steps and
+    repeated points."""
+    from scipy.spatial import cKDTree
+
+    from swarmcov.mission import recorder
+
+    monkeypatch.setattr(recorder, "_PAIRS_PER_BLOCK", 3 * n * n)  # blocks of 3 steps
+    rng = np.random.default_rng(n)
+    steps = rng.uniform(-5.0, 5.0, (11, n, 2)) * 10.0 ** rng.uniform(-3, 3, (11, 1, 1))
+    if n > 2:
+        steps[4, 1] = steps[4, 0]  # two robots at one point
+    got = recorder.nearest_distances_of_steps(steps)
+    for q, row in zip(steps, got, strict=True):
+        want = cKDTree(q).query(q, k=2)[0][:, 1] if n > 1 else np.full(1, np.inf)
+        np.testing.assert_array_equal(row, want)
+
+
+def test_recorder_counts_the_same_whether_flushed_each_step_or_once(monkeypatch) -> None:
+    """Clearances, collisions and stalls of a random walk (some steps overlapping, some
+    robots still) are the same counted step by step or all at once."""
+    from swarmcov.mission import recorder
+
+    monkeypatch.setattr(recorder, "_PAIRS_PER_BLOCK", 4 * 36)  # blocks of 4 steps
+    rng = np.random.default_rng(7)
+    walk = np.cumsum(rng.normal(0.0, 0.05, (60, 6, 2)), axis=0)
+    walk[:, 2] = walk[0, 2]  # a robot that never moves
+    goals = rng.uniform(-1.0, 1.0, (6, 2))
+
+    def clearance(p):
+        return 1.0 - np.linalg.norm(p, axis=1)  # inside the unit disc
+
+    def counted(flush_each_step):
+        rec = recorder.Recorder(
+            walk[0], 0.02, clearance, initial_cost=1.0, stall_distance=0.01, arrival=0.05
+        )
+        for k, p in enumerate(walk[1:]):
+            if k % 25 == 0:
+                rec.start_iteration(p)
+            rec.stepped(k // 25 + 1, p, goals)
+            if flush_each_step:
+                rec.flush()
+        rec.flush()
+        return rec.min_robot, rec.min_obstacle, rec.collision_steps, rec.stalled_steps
+
+    one_by_one = counted(True)
+    assert one_by_one == counted(False)
+    assert one_by_one[2] > 0 and one_by_one[3] > 0  # the walk collides and stalls somewhere
+
+
 def test_cost_every_k_steps_is_the_true_coverage_cost_of_those_positions(tmp_path) -> None:
     from swarmcov.partition import coverage_cost
 

@@ -353,6 +353,7 @@ class Mission:
                 break
             if budget is not None and s.time_s >= budget:
                 break  # the time budget ends the mission mid-iteration
+        self.recorder.flush()  # the steps' clearances and stalls
         self.recorder.log(
             goals=s.goals,
             explore=s.explore.copy(),

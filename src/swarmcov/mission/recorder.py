@@ -29,6 +29,7 @@ __all__ = [
     "STALL_WINDOW",
     "min_pair_distance",
     "nearest_distances",
+    "nearest_distances_of_steps",
 ]
 
 TIMED_STAGES = ("estimation", "partition", "planning", "navigation")
@@ -49,6 +50,29 @@ def nearest_distances(positions: np.ndarray) -> np.ndarray:
         return np.full(len(positions), np.inf)
     d, _ = cKDTree(positions).query(positions, k=2)
     return d[:, 1]
+
+
+def nearest_distances_of_steps(steps: np.ndarray) -> np.ndarray:
+    """:func:`nearest_distances` of each of ``steps (s, n, 2)``, ``(s, n)``: the same values
+    (``sqrt(dx * dx + dy * dy)`` of the nearest other robot, as ``cKDTree`` computes it), from
+    all pairs at once, a block of steps at a time."""
+    s, n = steps.shape[:2]
+    out = np.full((s, n), np.inf)
+    if n < 2:
+        return out
+    block = max(1, _PAIRS_PER_BLOCK // (n * n))
+    off_diagonal = ~np.eye(n, dtype=bool)
+    for a in range(0, s, block):
+        q = steps[a : a + block]
+        dx = q[:, :, None, 0] - q[:, None, :, 0]
+        dy = q[:, :, None, 1] - q[:, None, :, 1]
+        d2 = np.where(off_diagonal, dx * dx + dy * dy, np.inf)
+        out[a : a + block] = np.sqrt(d2.min(axis=2))
+    return out
+
+
+# Robot pairs per block of :func:`nearest_distances_of_steps` (memory: 8 bytes each, a few times).
+_PAIRS_PER_BLOCK = 1 << 20
 
 
 def min_pair_distance(positions: np.ndarray) -> float:
@@ -130,6 +154,7 @@ class Recorder:
         self._stall_distance = stall_distance  # net displacement over STALL_WINDOW steps
         self._arrival = arrival
         self._window: list[np.ndarray] = []
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # steps not yet counted
         self.stalled_in_iteration = 0
         self.stalled_steps = 0
         self.cost_rows: list[tuple[int, float, float, float]] = []
@@ -168,6 +193,7 @@ class Recorder:
             self.stage_time[stage] += time.perf_counter() - t0
 
     def start_iteration(self, positions: np.ndarray) -> None:
+        self.flush()
         self.stage_time = dict.fromkeys(TIMED_STAGES, 0.0)
         self._window = [positions]
         self.stalled_in_iteration = 0
@@ -194,12 +220,34 @@ class Recorder:
                 self.route_rows.append((iteration, i, k, float(x), float(y)))
 
     def stepped(self, iteration: int, positions: np.ndarray, goals: np.ndarray) -> None:
-        """Record one navigation step: the positions, their clearances and the stalled robots
-        (not at their goal, nobody near, net displacement over the last :data:`STALL_WINDOW`
-        steps of the iteration below :data:`STALL_FRACTION` of ``v_max * dt`` per step)."""
+        """Record one navigation step: its positions now, their clearances and stalls at the
+        next :meth:`flush`."""
         self.positions.append(positions)
         self.step_iteration.append(iteration)
-        nearest = nearest_distances(positions)
+        self._pending.append((positions, goals))
+
+    def flush(self) -> None:
+        """The clearances and stalled robots of the steps recorded since the last flush, in
+        their order: the stalled ones are not at their goal, have nobody near and moved less
+        than :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last
+        :data:`STALL_WINDOW` steps of the iteration. The obstacle clearances of all these steps
+        come from one query and their robot distances from one pass over all pairs (per step,
+        the geometry's nearest-edge search and the k-d tree cost more in call overhead than in
+        search); each value is the one a query of its step alone gives."""
+        if not self._pending:
+            return
+        steps = np.stack([q for q, _ in self._pending])
+        obstacle = self._clearance_of(steps.reshape(-1, 2)).reshape(steps.shape[:2])
+        near = nearest_distances_of_steps(steps)
+        for (positions, goals), nearest, obst_row in zip(
+            self._pending, near, obstacle, strict=True
+        ):
+            self._count(positions, goals, nearest, float(obst_row.min()))
+        self._pending.clear()
+
+    def _count(
+        self, positions: np.ndarray, goals: np.ndarray, nearest: np.ndarray, obst_cl: float
+    ) -> None:
         self._window.append(positions)
         if len(self._window) > STALL_WINDOW:
             old = self._window.pop(0)
@@ -213,7 +261,6 @@ class Recorder:
             self.stalled_in_iteration += count
             self.stalled_steps += count
         robot_cl = (float(nearest.min()) if len(positions) > 1 else np.inf) - 2 * self.radius
-        obst_cl = float(self._clearance_of(positions).min())
         self.min_robot = min(self.min_robot, robot_cl)
         self.min_obstacle = min(self.min_obstacle, obst_cl)
         if robot_cl < 0 or obst_cl < 0:
@@ -231,6 +278,7 @@ class Recorder:
 
     def row(self, mission: Mission) -> dict[str, Any]:
         """The metrics row of the iteration just completed, appended and returned."""
+        self.flush()
         row: dict[str, Any] = {}
         for reporter in REPORTERS:
             row.update(reporter(mission))
