@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
             end_var <= VARIANCE_TOL,
         ),
     ]
-    print(f"{'target 2':<36} {'target':>12} {'measured':>28}  result")
+    print(f"{'check (target 2)':<36} {'target':>12} {'measured':>28}  result")
     for name, target, got, ok in checks:
         print(f"{name:<36} {target:>12} {got:>28}  {'met' if ok else 'not met'}")
     all_met = all(ok for *_, ok in checks)
