@@ -386,6 +386,7 @@ class Mission:
     def result(self) -> Result:
         """The :class:`Result` of the iterations run so far."""
         rec, s, world = self.recorder, self._state, self.world
+        rec.flush()  # (a no-op unless a step was interrupted: its steps count too)
         mean, var = s.mean, s.variance
         if self._posterior_stale:  # measurements taken along the last iteration's trajectories
             with _one_blas_thread():
