@@ -261,10 +261,10 @@ def test_a_robot_that_cannot_move_is_counted_stalled() -> None:
     assert result.summary()["stalled_steps"] == int(expected.sum()) > 0
 
 
-@pytest.mark.parametrize("n", [1, 2, 5, 16, 40])
+@pytest.mark.parametrize("n", [1, 2, 5, 16, 40, 70])
 def test_nearest_distances_of_steps_equal_the_kd_tree_of_each_step(monkeypatch, n) -> None:
     """The batched robot distances are cKDTree's, to the bit, with blocks of a few steps and
-    repeated points."""
+    repeated points (70 robots: step by step, by the tree itself)."""
     from scipy.spatial import cKDTree
 
     from swarmcov.mission import recorder

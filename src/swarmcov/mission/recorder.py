@@ -55,10 +55,15 @@ def nearest_distances(positions: np.ndarray) -> np.ndarray:
 def nearest_distances_of_steps(steps: np.ndarray) -> np.ndarray:
     """:func:`nearest_distances` of each of ``steps (s, n, 2)``, ``(s, n)``: the same values
     (``sqrt(dx * dx + dy * dy)`` of the nearest other robot, as ``cKDTree`` computes it), from
-    all pairs at once, a block of steps at a time."""
+    all pairs at once, a block of steps at a time; above :data:`_ALL_PAIRS_MAX` robots (where
+    all pairs would cost more than a tree) by :func:`nearest_distances` step by step."""
     s, n = steps.shape[:2]
     out = np.full((s, n), np.inf)
     if n < 2:
+        return out
+    if n > _ALL_PAIRS_MAX:
+        for a in range(s):
+            out[a] = nearest_distances(steps[a])
         return out
     block = max(1, _PAIRS_PER_BLOCK // (n * n))
     off_diagonal = ~np.eye(n, dtype=bool)
@@ -73,6 +78,8 @@ def nearest_distances_of_steps(steps: np.ndarray) -> np.ndarray:
 
 # Robot pairs per block of :func:`nearest_distances_of_steps` (memory: 8 bytes each, a few times).
 _PAIRS_PER_BLOCK = 1 << 20
+# The most robots for which it takes all pairs at once.
+_ALL_PAIRS_MAX = 64
 
 
 def min_pair_distance(positions: np.ndarray) -> float:
