@@ -210,7 +210,7 @@ def blocks_table(with_pyrvo, repeats=3):
     runs = per_run[0]
     for k, other in enumerate(per_run):
         for name, (traj, _) in runs.items():
-            if not np.array_equal(other[name][0], traj):
+            if k and not np.array_equal(other[name][0], traj):
                 raise RuntimeError(f"{name}: run {k + 1} differs from run 1 (not reproducible)")
         if with_pyrvo:
             ours = other["swarmcov HRVO"][1]

@@ -13,7 +13,7 @@ when every one of its lines is):
 6. ``bench_navigation.py --scenario blocks``: RVO2's Blocks example at most 1.5x pyrvo per
    step, every robot arrived, no overlap.
 
-    python bench/targets.py            # under 2 minutes here
+    python bench/targets.py            # about 3 minutes here
     python bench/targets.py --show     # also print every benchmark's full output
 
 Exit status 0 when every target line says "met".
