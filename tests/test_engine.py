@@ -291,8 +291,8 @@ def test_recorder_counts_the_same_whether_flushed_each_step_or_once(monkeypatch)
     walk[:, 2] = walk[0, 2]  # a robot that never moves
     goals = rng.uniform(-1.0, 1.0, (6, 2))
 
-    def clearance(p):
-        return 1.0 - np.linalg.norm(p, axis=1)  # inside the unit disc
+    def clearance(steps):  # the least of each step: inside the unit disc
+        return 1.0 - np.linalg.norm(steps, axis=2).max(axis=1)
 
     def counted(flush_each_step):
         rec = recorder.Recorder(

@@ -21,7 +21,8 @@ from swarmcov.errors import ConfigError
 from swarmcov.planning import GridPlanner, segment_clear
 from swarmcov.record import load_run
 from swarmcov.world import OccupancyMap, World, circle_cover, read_map, write_map
-from swarmcov.world.shapes import ObstacleSet, circle_segments_clear
+from swarmcov.world import shapes as shapes_module
+from swarmcov.world.shapes import GEOM_TOL, ObstacleSet, circle_segments_clear
 
 R, C = 0.03, 0.025  # robot radius and clearance (the clearance >= spacing / 2, the cover's)
 SPACING = 0.05  # 20 x 20 cells on the unit square
@@ -202,6 +203,64 @@ def test_segment_clear_equals_shapely_segment_distance(spec, data):
         far &= dist != 0.0
     np.testing.assert_array_equal(got[far], want[far])
     np.testing.assert_array_equal(segment_clear(a, b, w.obstacle_set, margin), got)
+
+
+def _near_the_edges(edges: np.ndarray, margin: float, rng: np.random.Generator):
+    """Segments along and across the edges at distances within round-off of ``margin`` (both
+    sides), on the edges and inside: where a filter of the exact test could go wrong."""
+    k = rng.integers(0, len(edges), 60)
+    e = edges[k]
+    d = e[:, 2:] - e[:, :2]
+    n = np.column_stack([-d[:, 1], d[:, 0]]) / np.linalg.norm(d, axis=1)[:, None]
+    off = margin * rng.choice([1.0, 1 + 1e-15, 1 - 1e-15, 1 + 1e-11, 1 - 1e-11, 0.0, -1.0], 60)
+    side = rng.choice([-1.0, 1.0], 60)[:, None]
+    t0, t1 = rng.uniform(-0.2, 0.6, (2, 60, 1))
+    a = e[:, :2] + t0 * d + side * off[:, None] * n
+    b = e[:, :2] + (t0 + t1) * d + side * off[:, None] * n
+    across = rng.random(60) < 0.3  # from the offset line straight through the edge
+    b[across] = a[across] - 2 * side[across] * off[across, None] * n[across]
+    b[:5] = a[:5]  # points
+    return a, b
+
+
+@HYP
+@given(spec=worlds(), seed=st.integers(0, 2**32 - 1))
+def test_fast_segment_test_gives_shapelys_answers(spec, seed):
+    """With few edges, segments are decided by a numpy pass unless within round-off of the
+    margin: the answers equal shapely's (``_shapes_clear_exact``) bit for bit, random segments
+    and segments built to sit on the margin alike."""
+    shapes = _world(spec).obstacle_set
+    assume(shapes.has_shapes)
+    rng = np.random.default_rng(seed)
+    for margin in (R, R + C, 0.1):
+        a, b = _near_the_edges(shapes.edges, margin, rng)
+        a = np.vstack([a, rng.uniform(-0.1, 1.1, (40, 2))])
+        b = np.vstack([b, rng.uniform(-0.1, 1.1, (40, 2))])
+        thr = margin - GEOM_TOL * margin
+        want = shapes._shapes_clear_exact(a, b, thr)
+        np.testing.assert_array_equal(shapes.shapes_clear(a, b, margin), want)
+        assert want.any() and not want.all()
+
+
+@HYP
+@given(spec=worlds(), seed=st.integers(0, 2**32 - 1))
+def test_least_clearance_of_each_row_is_the_exact_least(spec, seed):
+    """``World.least_clearance`` equals the row minima of ``World.clearance`` bit for bit,
+    with rows whose least point lies on an edge, inside an obstacle or outside the domain, and
+    so does its path without the estimate (too many edges)."""
+    w = _world(spec)
+    rng = np.random.default_rng(seed)
+    steps = rng.uniform(-0.05, 1.05, (30, 7, 2))
+    if w.has_shapes:
+        e = w.obstacle_set.edges[rng.integers(0, len(w.obstacle_set.edges), 10)]
+        t = rng.uniform(0, 1, (10, 1))
+        steps[:10, 0] = e[:, :2] + t * (e[:, 2:] - e[:, :2])  # on the surface
+    steps[10:15, 1:] = steps[10:15, :1]  # rows of equal points
+    want = w.clearance(steps.reshape(-1, 2), R).reshape(30, 7).min(axis=1)
+    np.testing.assert_array_equal(w.least_clearance(steps, R), want)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(shapes_module, "_BRUTE_EDGES", 0)
+        np.testing.assert_array_equal(w.least_clearance(steps, R), want)
 
 
 def test_circle_only_worlds_keep_their_arrays_and_bits():

@@ -191,7 +191,7 @@ class Mission:
         self.recorder = Recorder(
             positions,
             c.robots.radius,
-            lambda p: world.clearance(p, c.robots.radius),
+            lambda steps: world.least_clearance(steps, c.robots.radius),
             initial_cost=float(coverage_cost(world, positions, self.truth)),
             stall_distance=STALL_FRACTION * nc.v_max * nc.dt * STALL_WINDOW,
             arrival=nc.delta,

@@ -148,14 +148,15 @@ class Recorder:
         self,
         positions: np.ndarray,
         radius: float,
-        clearance_of,
+        least_clearance,
         *,
         initial_cost: float,
         stall_distance: float,
         arrival: float,
     ) -> None:
         self.radius = radius
-        self._clearance_of = clearance_of  # positions (n, 2) -> obstacle clearance (n,)
+        # positions (s, n, 2) -> the least clearance of each row from obstacles and boundary (s,)
+        self._least_clearance = least_clearance
         #: The true coverage cost at the start positions (the normaliser of ``cost_normalized``).
         self.initial_cost = float(initial_cost)
         self._stall_distance = stall_distance  # net displacement over STALL_WINDOW steps
@@ -186,7 +187,7 @@ class Recorder:
         }
         self.route_rows: list[tuple[int, int, int, float, float]] = []
         self.min_robot = min_pair_distance(positions) - 2 * radius
-        self.min_obstacle = float(clearance_of(positions).min())
+        self.min_obstacle = float(least_clearance(positions[None])[0])
         self.collision_steps = 0
         self.stage_time = dict.fromkeys(TIMED_STAGES, 0.0)
 
@@ -237,19 +238,17 @@ class Recorder:
         """The clearances and stalled robots of the steps recorded since the last flush, in
         their order: the stalled ones are not at their goal, have nobody near and moved less
         than :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last
-        :data:`STALL_WINDOW` steps of the iteration. The obstacle clearances of all these steps
-        come from one query and their robot distances from one pass over all pairs (per step,
-        the geometry's nearest-edge search and the k-d tree cost more in call overhead than in
-        search); each value is the one a query of its step alone gives."""
+        :data:`STALL_WINDOW` steps of the iteration. The least obstacle clearance of each of these
+        steps comes from one call and their robot distances from one pass over all pairs (per
+        step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
+        than in search); each value is the one a query of its step alone gives."""
         if not self._pending:
             return
         steps = np.stack([q for q, _ in self._pending])
-        obstacle = self._clearance_of(steps.reshape(-1, 2)).reshape(steps.shape[:2])
+        obstacle = self._least_clearance(steps)
         near = nearest_distances_of_steps(steps)
-        for (positions, goals), nearest, obst_row in zip(
-            self._pending, near, obstacle, strict=True
-        ):
-            self._count(positions, goals, nearest, float(obst_row.min()))
+        for (positions, goals), nearest, obst_cl in zip(self._pending, near, obstacle, strict=True):
+            self._count(positions, goals, nearest, float(obst_cl))
         self._pending.clear()
 
     def _count(

@@ -1904,11 +1904,19 @@ COMPILE_SECONDS = 10
 
 
 def _mission_kernels() -> list[tuple[Any, tuple[Any, ...] | None]]:
-    """The compiled kernels a mission calls: the navigator's step and the exact GP's forward
-    substitution (:mod:`swarmcov.estimation._linalg`), with the types it is called for."""
+    """The compiled kernels a mission calls: the navigator's step, the exact GP's forward
+    substitution (:mod:`swarmcov.estimation._linalg`) and the obstacle geometry's passes over
+    its edges (:mod:`swarmcov.world._kernels`), with the types they are called for."""
     from ..estimation import _linalg
+    from ..world import _kernels as geometry
 
-    return [(navigate_step, None), (_linalg._solve_block, (_F2, _F2, _I8, _F2))]
+    status = types.Array(types.int8, 1, "C")
+    return [
+        (navigate_step, None),
+        (_linalg._solve_block, (_F2, _F2, _I8, _F2)),
+        (geometry.point_clearances, (_F2, _F2, _F1)),
+        (geometry.segments_clear, (_F2, _F2, _F2, _F8, _F8, _F8, status)),
+    ]
 
 
 def kernels_cached() -> bool:
@@ -1926,15 +1934,20 @@ def compile_notice() -> str:
     )
 
 
-def _warm_forward_rows() -> None:
+def _warm_kernels_elsewhere() -> None:
+    """Compile (or load) the mission's kernels outside this file: the forward substitution
+    and the obstacle geometry's."""
     from ..estimation._linalg import forward_rows
+    from ..world import _kernels as geometry
 
     # one 4 x 4 block: compiles the forward substitution for the types the factor passes
     forward_rows([(0, 4, np.zeros((4, 0)), np.eye(4))], np.ones((4, 4)))
+    geometry.warm()
 
 
 # compile_kernels splits a cold compilation over two processes: a helper compiles these (the
-# neighbour grid, the safety projection, the forward substitution) into the cache while this
+# neighbour grid, the safety projection, the forward substitution, the obstacle geometry's
+# kernels) into the cache while this
 # process compiles the HRVO choice; navigate_step then loads the helper's from the cache.
 _HELPER_KERNELS = (
     "build_grid", "sorted_points", "knn_of", "pairs_within", "scale_pairs",
@@ -1947,7 +1960,7 @@ sys.path.insert(0, sys.argv[1])
 from swarmcov.navigation import _kernels as K
 for name in K._HELPER_KERNELS:
     K.compile_kernel(getattr(K, name))
-K._warm_forward_rows()
+K._warm_kernels_elsewhere()
 """
 
 
@@ -1985,5 +1998,5 @@ def compile_kernels(*, processes: int = 2) -> float:
                 helper.kill()
                 helper.wait()
     compile_kernel(navigate_step)
-    _warm_forward_rows()
+    _warm_kernels_elsewhere()
     return time.perf_counter() - t0

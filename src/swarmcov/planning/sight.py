@@ -47,7 +47,8 @@ def segment_clear(
         raise ValueError(
             f"segment_clear: starts and goals must be (n, 2), got {a.shape}, {b.shape}"
         )
-    a, b = np.broadcast_arrays(a, b)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
     if not isinstance(obstacles, ObstacleSet):
         obstacles = getattr(obstacles, "obstacle_set", obstacles)
     if isinstance(obstacles, ObstacleSet):

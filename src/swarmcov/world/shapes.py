@@ -22,6 +22,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from ..errors import ConfigError
+from . import _kernels
 
 __all__ = [
     "GEOM_TOL",
@@ -200,6 +201,20 @@ def _circle_clearance(pts: np.ndarray, obs: np.ndarray) -> np.ndarray:
     return np.min(d - obs[None, :, 2], axis=1)
 
 
+# ------------------------------------------------------------------ one pass over the edges
+# Up to this many edges a compiled pass over every (query, edge) pair costs less than shapely's
+# tree queries, which are mostly call overhead for a few queries at a time. Its distances only
+# decide the queries clearly on one side of a threshold: those within _FILTER_REL of the
+# coordinates' magnitude of it go to shapely, so every answer is shapely's.
+_BRUTE_EDGES = 1024
+_FILTER_REL = 1e-9
+
+
+def _c(x: np.ndarray) -> np.ndarray:
+    """A writable C-ordered float copy (the one array type the kernels are compiled for)."""
+    return np.array(x, dtype=float, order="C")
+
+
 # --------------------------------------------------------------------------- the set
 class ObstacleSet:
     """Circles ``(m, 3)`` and the union of the other obstacles (a polygonal shapely geometry,
@@ -233,6 +248,10 @@ class ObstacleSet:
         return polygon_edges(self.geometry)
 
     @cached_property
+    def _edges_c(self) -> np.ndarray:
+        return _c(self.edges)
+
+    @cached_property
     def _tree(self) -> shapely.STRtree:
         e = self.edges
         return shapely.STRtree(shapely.linestrings(e.reshape(-1, 2, 2)))
@@ -264,17 +283,60 @@ class ObstacleSet:
             d = np.minimum(d, self.shape_clearance(pts))
         return d
 
+    def clearance_near(self, points: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """:meth:`clearance` within an error bound: the values ``(q,)`` and the bound, from a
+        compiled pass over every edge, or ``None`` when the geometry has too many edges for
+        that to pay (:data:`_BRUTE_EDGES`). The circles' values are exact; a point's sign may
+        be wrong only within the bound of an edge."""
+        pts = _c(np.asarray(points, dtype=float).reshape(-1, 2))
+        d = _circle_clearance(pts, self.circles)
+        if self.geometry is None:
+            return d, 0.0
+        if len(self.edges) > _BRUTE_EDGES:
+            return None
+        near = np.empty(len(pts))
+        _kernels.point_clearances(pts, self._edges_c, near)
+        scale = max(self._scale, float(np.abs(pts).max()) if len(pts) else 0.0)
+        return np.minimum(d, near), 3.0 * _FILTER_REL * scale
+
+    @cached_property
+    def _scale(self) -> float:
+        """The magnitude of the edges' coordinates (at least 1): their distances' round-off,
+        and shapely's, is a few units in the last place of it and of the query's."""
+        return max(1.0, float(np.abs(self.edges).max())) if len(self.edges) else 1.0
+
     # ---------------------------------------------------------------- segments
     def shapes_clear(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
         """Whether each segment ``a[k] -> b[k]`` keeps distance ``>= margin`` from the
         geometry (the circles aside), ``(n,)`` bool. A segment inside an obstacle has distance
-        0; with ``margin = 0`` a segment is blocked when it crosses an obstacle's interior."""
+        0; with ``margin = 0`` a segment is blocked when it crosses an obstacle's interior.
+
+        With few edges the segments clearly farther or nearer than the margin are decided by
+        a compiled pass over every edge, the rest by shapely: the answers are shapely's."""
         n = len(a)
-        clear = np.ones(n, dtype=bool)
         if self.geometry is None or n == 0:
-            return clear
+            return np.ones(n, dtype=bool)
         need = float(margin)
         thr = need - GEOM_TOL * need
+        e = self.edges
+        if thr <= 0.0 or len(e) > _BRUTE_EDGES:
+            return self._shapes_clear_exact(a, b, thr)
+        status = np.empty(n, dtype=np.int8)
+        undecided = _kernels.segments_clear(
+            _c(a), _c(b), self._edges_c, thr, _FILTER_REL, max(thr, self._scale), status
+        )
+        if not undecided:
+            return status.view(bool)  # only 0 and 1
+        clear = status == 1
+        unsure = np.flatnonzero(status == 2)
+        clear[unsure] = self._shapes_clear_exact(a[unsure], b[unsure], thr)
+        return clear
+
+    def _shapes_clear_exact(self, a: np.ndarray, b: np.ndarray, thr: float) -> np.ndarray:
+        """:meth:`shapes_clear` by shapely alone, with the threshold ``thr`` (the margin less
+        its tolerance)."""
+        n = len(a)
+        clear = np.ones(n, dtype=bool)
         point = np.all(a == b, axis=1)
         seg = np.flatnonzero(~point)
         pt = np.flatnonzero(point)
@@ -299,7 +361,9 @@ class ObstacleSet:
     def segment_clear(self, starts: np.ndarray, goals: np.ndarray, margin: float) -> np.ndarray:
         """Whether each segment ``starts[k] -> goals[k]`` (``(n, 2)``) keeps a distance
         ``>= margin`` from every obstacle (``r_o + margin`` from each circle centre), ``(n,)``."""
-        clear = circle_segments_clear(starts, goals, self.circles, margin)
-        if self.geometry is not None:
-            clear &= self.shapes_clear(starts, goals, margin)
+        if self.geometry is None:
+            return circle_segments_clear(starts, goals, self.circles, margin)
+        clear = self.shapes_clear(starts, goals, margin)
+        if len(self.circles):
+            clear &= circle_segments_clear(starts, goals, self.circles, margin)
         return clear

@@ -280,6 +280,28 @@ class World:
         """
         return np.minimum(self.obstacle_clearance(points), self.boundary_clearance(points)) - radius
 
+    def least_clearance(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """The least :meth:`clearance` of each row of ``points`` ``(s, n, 2)``, ``(s,)``: the
+        same values as ``clearance(points.reshape(-1, 2), radius).reshape(s, n).min(axis=1)``.
+
+        With few obstacle edges, a close estimate of every point's clearance
+        (:meth:`ObstacleSet.clearance_near`) leaves only the points within its tolerance of
+        their row's least value to be computed exactly."""
+        p = np.asarray(points, dtype=float)
+        s, n = p.shape[:2]
+        pts = p.reshape(-1, 2)
+        near = self.obstacle_set.clearance_near(pts)
+        if near is None:
+            return self.clearance(pts, radius).reshape(s, n).min(axis=1)
+        approx, err = near
+        total = (np.minimum(approx, self.boundary_clearance(pts)) - radius).reshape(s, n)
+        # a row's least point is within 2 err of the least estimate (its own errs by err, and
+        # so does that of the point estimated least)
+        rows, cols = np.nonzero(total <= total.min(axis=1)[:, None] + 2.0 * err)
+        out = np.full(s, np.inf)
+        np.minimum.at(out, rows, self.clearance(p[rows, cols], radius))
+        return out
+
     # -------------------------------------------------------------- masks
     @cached_property
     def _centre_clearance(self) -> np.ndarray:

@@ -1,0 +1,150 @@
+"""Numba kernels of the obstacle geometry: distances from points and segments to every edge of
+the obstacles' rings, in one pass over the edges (for geometries with few edges, where a tree's
+per-query overhead costs more than the search).
+
+Shapes: points ``(q, 2)``; segments ``a[k] -> b[k]`` ``(n, 2)`` each; edges ``(E, 4)`` of
+``(x0, y0, x1, y1)``, every one of positive length, the rings of a polygonal geometry. Strict
+IEEE arithmetic (no fast-math), so results are the same on every run. The callers use these
+values to decide only what is clear of a threshold by more than their round-off and leave the
+rest to shapely (:mod:`swarmcov.world.shapes`).
+
+Every kernel is self-contained: numba's on-disk cache is invalidated by changes to the file of
+the cached function only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["point_clearances", "segments_clear", "warm"]
+
+
+@njit(cache=True, error_model="numpy")
+def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
+    """``out[k]``: the distance from ``p[k]`` to the nearest edge, negative when the ray from
+    ``p[k]`` to ``+x`` crosses an odd number of edges (inside the rings). The sign is exact for
+    a point off the edges by more than round-off."""
+    m = e.shape[0]
+    for k in range(p.shape[0]):
+        px = p[k, 0]
+        py = p[k, 1]
+        best = math.inf
+        odd = False
+        for j in range(m):
+            x0 = e[j, 0]
+            y0 = e[j, 1]
+            ex = e[j, 2] - x0
+            ey = e[j, 3] - y0
+            rx = px - x0
+            ry = py - y0
+            t = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+            t = min(max(t, 0.0), 1.0)
+            cx = rx - t * ex
+            cy = ry - t * ey
+            d2 = cx * cx + cy * cy
+            if d2 < best:
+                best = d2
+            if (y0 > py) != (e[j, 3] > py):
+                if px < x0 + (py - y0) * ex / ey:
+                    odd = not odd
+        d = math.sqrt(best)
+        out[k] = -d if odd else d
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _point_segment_d2(px: float, py: float, x0: float, y0: float, ex: float, ey: float) -> float:
+    """Squared distance from ``(px, py)`` to the segment from ``(x0, y0)`` along ``(ex, ey)``
+    (of positive length)."""
+    rx = px - x0
+    ry = py - y0
+    t = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+    t = min(max(t, 0.0), 1.0)
+    cx = rx - t * ex
+    cy = ry - t * ey
+    return cx * cx + cy * cy
+
+
+@njit(cache=True, error_model="numpy")
+def segments_clear(
+    a: np.ndarray,
+    b: np.ndarray,
+    e: np.ndarray,
+    thr: float,
+    rel: float,
+    scale: float,
+    out: np.ndarray,
+) -> int:
+    """``out[k]``: whether the segment ``a[k] -> b[k]`` (a point when ``a[k] == b[k]``) keeps
+    a distance greater than ``thr`` from every edge and starts outside the rings: 1 when it
+    does by more than its tolerance, 0 when it does not by more than it, 2 when it is within
+    it (undecided); returns how many are undecided. The tolerance is ``rel`` times the
+    largest of ``scale`` and the segment's coordinates' magnitude.
+
+    The distance to an edge is 0 where the segment crosses it, else the least of the four
+    endpoint to segment distances (edges whose bounding box is farther than ``thr`` plus the
+    tolerance from the segment's are clear without it); a start farther than ``thr`` from
+    every edge is inside when the ray from it to ``+x`` crosses an odd number of edges."""
+    m = e.shape[0]
+    undecided = 0
+    for k in range(a.shape[0]):
+        ax = a[k, 0]
+        ay = a[k, 1]
+        bx = b[k, 0]
+        by = b[k, 1]
+        sx = bx - ax
+        sy = by - ay
+        moving = sx != 0.0 or sy != 0.0
+        tol = rel * max(scale, abs(ax), abs(ay), abs(bx), abs(by))
+        far = thr + tol  # an edge farther than this in x or y is clear of the segment
+        lo_x = min(ax, bx) - far
+        hi_x = max(ax, bx) + far
+        lo_y = min(ay, by) - far
+        hi_y = max(ay, by) + far
+        state = 1
+        odd = False
+        for j in range(m):
+            x0 = e[j, 0]
+            y0 = e[j, 1]
+            x1 = e[j, 2]
+            y1 = e[j, 3]
+            ex = x1 - x0
+            ey = y1 - y0
+            if (y0 > ay) != (y1 > ay):
+                if ax < x0 + (ay - y0) * ex / ey:
+                    odd = not odd
+            if max(x0, x1) < lo_x or min(x0, x1) > hi_x or max(y0, y1) < lo_y or min(y0, y1) > hi_y:
+                continue
+            d2 = _point_segment_d2(ax, ay, x0, y0, ex, ey)
+            if moving:
+                d2 = min(d2, _point_segment_d2(bx, by, x0, y0, ex, ey))
+                d2 = min(d2, _point_segment_d2(x0, y0, ax, ay, sx, sy))
+                d2 = min(d2, _point_segment_d2(x1, y1, ax, ay, sx, sy))
+                o0 = sx * (y0 - ay) - sy * (x0 - ax)
+                o1 = sx * (y1 - ay) - sy * (x1 - ax)
+                q0 = ex * (ay - y0) - ey * (ax - x0)
+                q1 = ex * (by - y0) - ey * (bx - x0)
+                if o0 * o1 < 0.0 and q0 * q1 < 0.0:
+                    d2 = 0.0
+            d = math.sqrt(d2)
+            if d < thr - tol:
+                state = 0
+                break
+            if d <= far:
+                state = 2
+        if state == 1 and odd:
+            state = 0
+        out[k] = state
+        undecided += state == 2
+    return undecided
+
+
+def warm() -> None:
+    """Compile (or load from the cache) both kernels for the arrays the geometry passes."""
+    e = np.array([[0.0, 0.0, 1.0, 0.0]])
+    p = np.zeros((1, 2))
+    out = np.empty(1)
+    point_clearances(p, e, out)
+    segments_clear(p, p.copy(), e, 0.5, 1e-9, 1.0, np.empty(1, dtype=np.int8))
