@@ -311,9 +311,7 @@ def test_centralized_cvt_weights_measured_cells_by_their_mean_and_unknown_by_a_c
     pts = np.vstack([pts, pts[:10]])  # cells measured twice
     values = rng.normal(5.0, 4.0, len(pts))  # some negative: clipped
     meas = np.column_stack([np.ones(len(pts)), np.zeros(len(pts)), pts, values])
-    o = _observation(
-        world, p, measurements=meas, radius=0.005, clearance=0.0
-    )
+    o = _observation(world, p, measurements=meas, radius=0.005, clearance=0.0)
     controller = CentralizedCVT(unknown_importance=0.7, distance="euclidean")
     weight = np.full(world.shape, 0.7).ravel()
     for k in set(world.flat_index(pts).tolist()):
