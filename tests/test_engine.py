@@ -282,7 +282,8 @@ def test_nearest_distances_of_steps_equal_the_kd_tree_of_each_step(monkeypatch, 
 
 def test_recorder_counts_the_same_whether_flushed_each_step_or_once(monkeypatch) -> None:
     """Clearances, collisions and stalls of a random walk (some steps overlapping, some
-    robots still) are the same counted step by step or all at once."""
+    robots still) are the same counted step by step or all at once, and equal a direct count
+    step by step."""
     from swarmcov.mission import recorder
 
     monkeypatch.setattr(recorder, "_PAIRS_PER_BLOCK", 4 * 36)  # blocks of 4 steps
@@ -307,8 +308,36 @@ def test_recorder_counts_the_same_whether_flushed_each_step_or_once(monkeypatch)
         rec.flush()
         return rec.min_robot, rec.min_obstacle, rec.collision_steps, rec.stalled_steps
 
+    def reference():  # step by step: a k-d tree per step, the window as a list
+        from scipy.spatial import cKDTree
+
+        start = walk[0]  # the recorder starts from the clearances of the start
+        min_robot = cKDTree(start).query(start, k=2)[0][:, 1].min() - 0.04
+        min_obstacle = 1.0 - np.linalg.norm(start, axis=1).max()
+        collisions = stalls = 0
+        window = [start]
+        for k, p in enumerate(walk[1:]):
+            if k % 25 == 0:
+                window = [p]
+            window.append(p)
+            nearest = cKDTree(p).query(p, k=2)[0][:, 1]
+            if len(window) > recorder.STALL_WINDOW:
+                old = window.pop(0)
+                stalls += int(
+                    np.sum(
+                        (np.linalg.norm(p - old, axis=1) < 0.01)
+                        & (np.linalg.norm(p - goals, axis=1) >= 0.05)
+                        & (nearest > recorder.ISOLATION_RADII * 0.02)
+                    )
+                )
+            robot = nearest.min() - 0.04
+            obstacle = 1.0 - np.linalg.norm(p, axis=1).max()
+            min_robot, min_obstacle = min(min_robot, robot), min(min_obstacle, obstacle)
+            collisions += robot < 0 or obstacle < 0
+        return min_robot, min_obstacle, collisions, stalls
+
     one_by_one = counted(True)
-    assert one_by_one == counted(False)
+    assert one_by_one == counted(False) == reference()
     assert one_by_one[2] > 0 and one_by_one[3] > 0  # the walk collides and stalls somewhere
 
 

@@ -37,7 +37,7 @@ from ..controllers import Observation
 from ..errors import ConfigError
 from ..estimation import resolve_method
 from ..partition import coverage_cost
-from ..planning import PaddedRoutes, advance, current_targets
+from ..planning import PaddedRoutes
 from ..record import METRIC_COLUMNS, Result, provenance
 from ..sensing import Measurements
 from ..world import World, check_positions, pack_positions
@@ -329,7 +329,7 @@ class Mission:
         budget = mc.time_limit_s
         cost_every = self.config.metrics.cost_every_steps
         for step in range(1, steps + 1):
-            targets = current_targets(padded, route_index)
+            targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
             speed = np.linalg.norm(preferred, axis=1, keepdims=True)
             preferred = np.where(
@@ -345,8 +345,8 @@ class Mission:
                 self.recorder.cost(s.steps, s.time_s, cost)
             if every and step % every == 0:
                 self._along.append(self.sensor.measure(s.positions, self.rng))
-            route_index = advance(
-                s.positions, padded, route_index, nc.delta, self.world.obstacle_set, margin
+            route_index = padded.advance(
+                s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
             s.arrived = np.linalg.norm(s.positions - s.goals, axis=1) < nc.delta
             if self.strategy.iteration_over(s.arrived, step):

@@ -245,32 +245,37 @@ class Recorder:
         if not self._pending:
             return
         steps = np.stack([q for q, _ in self._pending])
+        goals = np.stack([g for _, g in self._pending])
         obstacle = self._least_clearance(steps)
         near = nearest_distances_of_steps(steps)
-        for (positions, goals), nearest, obst_cl in zip(self._pending, near, obstacle, strict=True):
-            self._count(positions, goals, nearest, float(obst_cl))
         self._pending.clear()
-
-    def _count(
-        self, positions: np.ndarray, goals: np.ndarray, nearest: np.ndarray, obst_cl: float
-    ) -> None:
-        self._window.append(positions)
-        if len(self._window) > STALL_WINDOW:
-            old = self._window.pop(0)
-            moved = np.linalg.norm(positions - old, axis=1)
+        # the window before these steps, then the steps: step k moved from the positions
+        # STALL_WINDOW entries before it, when the iteration has had that many
+        seq = np.concatenate([np.stack(self._window), steps]) if self._window else steps
+        first = len(seq) - len(steps)  # index of the first pending step in seq
+        judged = np.arange(first, len(seq))
+        judged = judged[judged >= STALL_WINDOW]
+        if len(judged):
+            k = judged - first
+            moved = seq[judged] - seq[judged - STALL_WINDOW]
+            to_goal = steps[k] - goals[k]
             stalled = (
-                (moved < self._stall_distance)
-                & (np.linalg.norm(positions - goals, axis=1) >= self._arrival)
-                & (nearest > ISOLATION_RADII * self.radius)
-            )
-            count = int(stalled.sum())
+                (np.sqrt(moved[..., 0] * moved[..., 0] + moved[..., 1] * moved[..., 1])
+                 < self._stall_distance)
+                & (np.sqrt(to_goal[..., 0] * to_goal[..., 0] + to_goal[..., 1] * to_goal[..., 1])
+                   >= self._arrival)
+                & (near[k] > ISOLATION_RADII * self.radius)
+            )  # fmt: skip
+            count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count
-        robot_cl = (float(nearest.min()) if len(positions) > 1 else np.inf) - 2 * self.radius
-        self.min_robot = min(self.min_robot, robot_cl)
-        self.min_obstacle = min(self.min_obstacle, obst_cl)
-        if robot_cl < 0 or obst_cl < 0:
-            self.collision_steps += 1
+        self._window = list(seq[-STALL_WINDOW:])
+        robot = near.min(axis=1) - 2 * self.radius if steps.shape[1] > 1 else np.full(
+            len(steps), np.inf
+        )
+        self.min_robot = min(self.min_robot, float(robot.min()))
+        self.min_obstacle = min(self.min_obstacle, float(obstacle.min()))
+        self.collision_steps += int(np.count_nonzero((robot < 0) | (obstacle < 0)))
 
     def cost(self, step: int, time_s: float, cost_true: float) -> None:
         """One row of ``cost.csv``: the true coverage cost after navigation step ``step``."""

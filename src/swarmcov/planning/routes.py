@@ -7,9 +7,11 @@ Shapes: positions ``(n, 2)``; routes: one ``(k, 2)`` waypoint array per robot.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
+from ..world.shapes import ObstacleSet
 from .sight import segment_clear
 
 __all__ = ["PaddedRoutes", "advance", "current_targets"]
@@ -17,7 +19,11 @@ __all__ = ["PaddedRoutes", "advance", "current_targets"]
 
 class PaddedRoutes:
     """Routes stacked into one array for fast per-step lookups: ``waypoints (n, kmax, 2)``, each
-    route padded with its last waypoint, and ``lengths (n,)``. Build it once per iteration."""
+    route padded with its last waypoint, and ``lengths (n,)``. Build it once per iteration.
+
+    :meth:`targets` and :meth:`advance` are :func:`current_targets` and :func:`advance`
+    without their checks of the index, for a navigation loop whose index only ever comes from
+    :meth:`advance` (or starts at 0)."""
 
     def __init__(self, routes: Sequence[np.ndarray]) -> None:
         lengths = np.array([len(r) for r in routes], dtype=int)
@@ -32,23 +38,51 @@ class PaddedRoutes:
             pad[k, len(rr) :] = rr[-1]
         self.waypoints = pad
         self.lengths = lengths
+        self._rows = np.arange(n)
+        self._last = lengths - 1
 
     def __len__(self) -> int:
         return len(self.lengths)
 
+    def targets(self, index: np.ndarray) -> np.ndarray:
+        """The current waypoint of every robot, ``(n, 2)`` (``index`` unchecked)."""
+        return self.waypoints[self._rows, index]
 
-def _pad_routes(routes: Sequence[np.ndarray] | PaddedRoutes) -> tuple[np.ndarray, np.ndarray]:
-    padded = routes if isinstance(routes, PaddedRoutes) else PaddedRoutes(routes)
-    return padded.waypoints, padded.lengths
+    def advance(
+        self, positions: np.ndarray, index: np.ndarray, delta: float, obstacles: Any, margin: float
+    ) -> np.ndarray:
+        """:func:`advance` with ``index`` unchecked (a new array is returned)."""
+        pad, rows = self.waypoints, self._rows
+        idx = index.copy()
+        while True:
+            a = rows[idx < self._last]
+            if not len(a):
+                return idx
+            d = positions[a] - pad[a, idx[a]]
+            # the distance as np.linalg.norm computes it, bit for bit
+            passed = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) <= delta
+            rest = np.flatnonzero(~passed)
+            if len(rest):
+                r = a[rest]
+                passed[rest] = _clear(positions[r], pad[r, idx[r] + 1], obstacles, margin)
+            if not passed.any():
+                return idx
+            idx[a[passed]] += 1
+
+
+def _clear(a: np.ndarray, b: np.ndarray, obstacles: Any, margin: float) -> np.ndarray:
+    if isinstance(obstacles, ObstacleSet):
+        return obstacles.segment_clear(a, b, margin)
+    return segment_clear(a, b, obstacles, margin)
 
 
 def current_targets(routes: Sequence[np.ndarray] | PaddedRoutes, index: np.ndarray) -> np.ndarray:
     """The current waypoint of every robot, ``routes[k][index[k]]``, ``(n, 2)``."""
-    pad, lengths = _pad_routes(routes)
+    padded = routes if isinstance(routes, PaddedRoutes) else PaddedRoutes(routes)
     idx = np.asarray(index, dtype=int).reshape(len(routes))
-    if np.any((idx < 0) | (idx >= lengths)):
+    if np.any((idx < 0) | (idx >= padded.lengths)):
         raise ValueError("current_targets: index out of range of its route")
-    return pad[np.arange(len(routes)), idx]
+    return padded.targets(idx)
 
 
 def advance(
@@ -56,33 +90,21 @@ def advance(
     routes: Sequence[np.ndarray] | PaddedRoutes,
     index: np.ndarray,
     delta: float,
-    obstacles: np.ndarray,
+    obstacles: Any,
     margin: float,
 ) -> np.ndarray:
     """Move each robot's waypoint index past the subgoals it has passed, ``(n,)`` int.
 
     A subgoal is passed when the robot is within ``delta`` of it or when the next waypoint is
-    in line of sight (:func:`segment_clear` with ``margin``). Several subgoals may be passed in
-    one call. The last waypoint (the goal) is never passed.
+    in line of sight (:func:`segment_clear` with ``margin``; ``obstacles`` as there). Several
+    subgoals may be passed in one call. The last waypoint (the goal) is never passed.
     """
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     n = len(pos)
     if len(routes) != n:
         raise ValueError(f"advance: {n} positions but {len(routes)} routes")
-    pad, lengths = _pad_routes(routes)
+    padded = routes if isinstance(routes, PaddedRoutes) else PaddedRoutes(routes)
     idx = np.array(index, dtype=int).reshape(n)
-    if np.any((idx < 0) | (idx >= lengths)):
+    if np.any((idx < 0) | (idx >= padded.lengths)):
         raise ValueError("advance: index out of range of its route")
-    rows = np.arange(n)
-    while True:
-        active = idx < lengths - 1
-        if not active.any():
-            return idx
-        a = rows[active]
-        cur = pad[a, idx[a]]
-        nxt = pad[a, idx[a] + 1]
-        passed = np.linalg.norm(pos[a] - cur, axis=1) <= delta
-        passed |= segment_clear(pos[a], nxt, obstacles, margin)
-        if not passed.any():
-            return idx
-        idx[a[passed]] += 1
+    return padded.advance(pos, idx, delta, obstacles, margin)
