@@ -259,7 +259,7 @@ def test_least_clearance_of_each_row_is_the_exact_least(spec, seed):
     want = w.clearance(steps.reshape(-1, 2), R).reshape(30, 7).min(axis=1)
     np.testing.assert_array_equal(w.least_clearance(steps, R), want)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(shapes_module, "_BRUTE_EDGES", 0)
+        mp.setattr(shapes_module, "_CLEARANCE_EDGES", 0)
         np.testing.assert_array_equal(w.least_clearance(steps, R), want)
 
 

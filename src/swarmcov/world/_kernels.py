@@ -22,6 +22,19 @@ from numba import njit
 __all__ = ["point_clearances", "segments_clear", "warm"]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _point_segment_d2(px: float, py: float, x0: float, y0: float, ex: float, ey: float) -> float:
+    """Squared distance from ``(px, py)`` to the segment from ``(x0, y0)`` along ``(ex, ey)``
+    (of positive length)."""
+    rx = px - x0
+    ry = py - y0
+    t = (rx * ex + ry * ey) / (ex * ex + ey * ey)
+    t = min(max(t, 0.0), 1.0)
+    cx = rx - t * ex
+    cy = ry - t * ey
+    return cx * cx + cy * cy
+
+
 @njit(cache=True, error_model="numpy")
 def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
     """``out[k]``: the distance from ``p[k]`` to the nearest edge, negative when the ray from
@@ -36,35 +49,23 @@ def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
         for j in range(m):
             x0 = e[j, 0]
             y0 = e[j, 1]
-            ex = e[j, 2] - x0
-            ey = e[j, 3] - y0
-            rx = px - x0
-            ry = py - y0
-            t = (rx * ex + ry * ey) / (ex * ex + ey * ey)
-            t = min(max(t, 0.0), 1.0)
-            cx = rx - t * ex
-            cy = ry - t * ey
-            d2 = cx * cx + cy * cy
-            if d2 < best:
-                best = d2
-            if (y0 > py) != (e[j, 3] > py):
+            x1 = e[j, 2]
+            y1 = e[j, 3]
+            ex = x1 - x0
+            ey = y1 - y0
+            if (y0 > py) != (y1 > py):
                 if px < x0 + (py - y0) * ex / ey:
                     odd = not odd
+            # the edge's bounding box is at least as far as the edge: skip it when no nearer
+            gx = max(min(x0, x1) - px, px - max(x0, x1), 0.0)
+            gy = max(min(y0, y1) - py, py - max(y0, y1), 0.0)
+            if gx * gx + gy * gy >= best:
+                continue
+            d2 = _point_segment_d2(px, py, x0, y0, ex, ey)
+            if d2 < best:
+                best = d2
         d = math.sqrt(best)
         out[k] = -d if odd else d
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _point_segment_d2(px: float, py: float, x0: float, y0: float, ex: float, ey: float) -> float:
-    """Squared distance from ``(px, py)`` to the segment from ``(x0, y0)`` along ``(ex, ey)``
-    (of positive length)."""
-    rx = px - x0
-    ry = py - y0
-    t = (rx * ex + ry * ey) / (ex * ex + ey * ey)
-    t = min(max(t, 0.0), 1.0)
-    cx = rx - t * ex
-    cy = ry - t * ey
-    return cx * cx + cy * cy
 
 
 @njit(cache=True, error_model="numpy")

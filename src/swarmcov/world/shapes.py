@@ -202,11 +202,14 @@ def _circle_clearance(pts: np.ndarray, obs: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ one pass over the edges
-# Up to this many edges a compiled pass over every (query, edge) pair costs less than shapely's
-# tree queries, which are mostly call overhead for a few queries at a time. Its distances only
-# decide the queries clearly on one side of a threshold: those within _FILTER_REL of the
-# coordinates' magnitude of it go to shapely, so every answer is shapely's.
-_BRUTE_EDGES = 1024
+# Up to these many edges a compiled pass over every (query, edge) pair costs less than shapely's
+# tree queries, which are mostly call overhead for a few queries at a time (measured by
+# bench/bench_geometry.py; the line-of-sight pass skips the edges whose bounding box is out of
+# reach, the clearance pass cannot skip as many). Its distances only decide the queries clearly
+# on one side of a threshold: those within _FILTER_REL of the coordinates' magnitude of it go
+# to shapely, so every answer is shapely's.
+_SIGHT_EDGES = 16384
+_CLEARANCE_EDGES = 1024
 _FILTER_REL = 1e-9
 
 
@@ -286,13 +289,13 @@ class ObstacleSet:
     def clearance_near(self, points: np.ndarray) -> tuple[np.ndarray, float] | None:
         """:meth:`clearance` within an error bound: the values ``(q,)`` and the bound, from a
         compiled pass over every edge, or ``None`` when the geometry has too many edges for
-        that to pay (:data:`_BRUTE_EDGES`). The circles' values are exact; a point's sign may
+        that to pay (:data:`_CLEARANCE_EDGES`). The circles' values are exact; a point's sign may
         be wrong only within the bound of an edge."""
         pts = _c(np.asarray(points, dtype=float).reshape(-1, 2))
         d = _circle_clearance(pts, self.circles)
         if self.geometry is None:
             return d, 0.0
-        if len(self.edges) > _BRUTE_EDGES:
+        if len(self.edges) > _CLEARANCE_EDGES:
             return None
         near = np.empty(len(pts))
         _kernels.point_clearances(pts, self._edges_c, near)
@@ -319,7 +322,7 @@ class ObstacleSet:
         need = float(margin)
         thr = need - GEOM_TOL * need
         e = self.edges
-        if thr <= 0.0 or len(e) > _BRUTE_EDGES:
+        if thr <= 0.0 or len(e) > _SIGHT_EDGES:
             return self._shapes_clear_exact(a, b, thr)
         status = np.empty(n, dtype=np.int8)
         undecided = _kernels.segments_clear(
