@@ -28,9 +28,10 @@ import json, sys, time
 import swarmcov
 from swarmcov.config import apply_overrides
 iterations = int(sys.argv[1])
-warm = apply_overrides(swarmcov.load_scenario("scenario1"), ["iterations=1", "navigation.timeout=0.5"])
-swarmcov.run(warm, seed=0)
-config = apply_overrides(swarmcov.load_scenario("scenario2"), [f"iterations={iterations}", "robots=16"])
+warm = ["iterations=1", "navigation.timeout=0.5"]
+swarmcov.run(apply_overrides(swarmcov.load_scenario("scenario1"), warm), seed=0)
+overrides = [f"iterations={iterations}", "robots=16"]
+config = apply_overrides(swarmcov.load_scenario("scenario2"), overrides)
 t0 = time.perf_counter()
 result = swarmcov.run(config, seed=0)
 wall = time.perf_counter() - t0

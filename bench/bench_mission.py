@@ -61,7 +61,8 @@ def main() -> int:
     ]
     head = (
         f"{'scenario':10s} {'robots':>6s} {'iters':>5s} {'mission_s':>9s} {'wall_s':>7s} "
-        f"{'RTF':>6s} {'coll':>4s} {'stall':>5s} {'est%':>5s} {'part%':>5s} {'plan%':>5s} {'nav%':>5s}"
+        f"{'RTF':>6s} {'coll':>4s} {'stall':>5s} {'est%':>5s} {'part%':>5s} {'plan%':>5s} "
+        f"{'nav%':>5s}"
     )
     print(head)
     for r, label in zip(rows, ["default", "n=16", "n=16 eucl", "n=16"], strict=True):

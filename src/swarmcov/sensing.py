@@ -90,7 +90,8 @@ class FootprintSensor:
     ) -> None:
         if shape not in ("square", "disc"):
             raise ValueError(f"shape: must be 'square' or 'disc', got {shape!r}")
-        half = (size / 2.0) if shape == "square" else radius
+        given = size if shape == "square" else radius
+        half = None if given is None else (given / 2.0 if shape == "square" else given)
         if half is None or not (np.isfinite(half) and half > 0):
             what = "size" if shape == "square" else "radius"
             raise ValueError(f"{what}: must be a finite number > 0 for a {shape} footprint")

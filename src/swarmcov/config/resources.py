@@ -74,8 +74,10 @@ def _per_robot(config: Config) -> int:
         return 1
     h = config.world.spacing
     if sc.shape == "square":
+        assert sc.size is not None  # the schema requires it of a square footprint
         side = int(sc.size / h) + 1
         return side * side
+    assert sc.radius is not None  # the schema requires it of a disc footprint
     return int(math.pi * (sc.radius / h + 1) ** 2) + 1
 
 

@@ -70,7 +70,8 @@ def resolve_method(config: Config) -> str:
     method = config.estimation.method
     if method != "exact":
         return method
-    ny, nx = World(domain=config.world.domain, spacing=config.world.spacing).shape
+    xmin, xmax, ymin, ymax = config.world.domain
+    ny, nx = World(domain=(xmin, xmax, ymin, ymax), spacing=config.world.spacing).shape
     return "auto" if measurement_count(config) > exact_limit(nx * ny) else method
 
 

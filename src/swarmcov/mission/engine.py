@@ -73,6 +73,8 @@ def start_positions(config: Config, world: World) -> np.ndarray:
     elif rc.start == "file":
         from ..field.coverage_control import read_positions
 
+        if rc.positions_file is None:
+            raise ConfigError("robots.positions_file: required with robots.start = 'file'")
         pos = read_positions(rc.positions_file, "robots.positions_file")
         if len(pos) != rc.count:
             raise ConfigError(
@@ -111,7 +113,7 @@ def _check_seed(seed: Any) -> int:
 
 
 def _strategy_name(strategy: int | str) -> str:
-    return STRATEGY_NUMBERS.get(strategy, strategy) if isinstance(strategy, int) else strategy
+    return STRATEGY_NUMBERS.get(strategy, str(strategy)) if isinstance(strategy, int) else strategy
 
 
 class Mission:

@@ -270,8 +270,10 @@ class Recorder:
             self.stalled_in_iteration += count
             self.stalled_steps += count
         self._window = list(seq[-STALL_WINDOW:])
-        robot = near.min(axis=1) - 2 * self.radius if steps.shape[1] > 1 else np.full(
-            len(steps), np.inf
+        robot = (
+            near.min(axis=1) - 2 * self.radius
+            if steps.shape[1] > 1
+            else np.full(len(steps), np.inf)
         )
         self.min_robot = min(self.min_robot, float(robot.min()))
         self.min_obstacle = min(self.min_obstacle, float(obstacle.min()))

@@ -92,7 +92,7 @@ def _kernel(
 
     def wrap(func: Callable[..., Any]) -> Any:
         nrt = {} if allocates else {"_nrt": False}
-        disp = njit(cache=_CACHE, **options, **nrt)(func)
+        disp = njit(cache=_CACHE, **options, **nrt)(func)  # type: ignore[call-overload]
         _SIGNATURES[disp] = tuple(argtypes)
         _PENDING.add(disp)
         return disp

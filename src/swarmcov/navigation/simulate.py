@@ -126,9 +126,9 @@ class NavigationSpec:
                     i, o = bad[0]
                     raise ConfigError(f"{key}[{i}]: robot disc overlaps obstacle {o}")
             if self.geometry is not None:
-                bad = np.flatnonzero(self.obstacle_set.shape_clearance(pts) < r)
-                if len(bad):
-                    raise ConfigError(f"{key}[{bad[0]}]: robot disc overlaps a polygon")
+                inside = np.flatnonzero(self.obstacle_set.shape_clearance(pts) < r)
+                if len(inside):
+                    raise ConfigError(f"{key}[{inside[0]}]: robot disc overlaps a polygon")
             if self.domain is not None:
                 xmin, xmax, ymin, ymax = self.domain
                 inside = (

@@ -135,7 +135,7 @@ class World:
             ("world.walls", [shapes_geometry(walls=w[None]) for w in walls]),
         ):
             for k, shape in enumerate(shapes):
-                if not shape.intersects(box):
+                if shape is None or not shape.intersects(box):
                     raise ConfigError(f"{key}[{k}]: lies outside the domain {list(dom)}")
         object.__setattr__(self, "polygons", polygons)
         object.__setattr__(self, "rectangles", rectangles)

@@ -146,9 +146,11 @@ class Benchmark:
     def write_worlds(self) -> None:
         """Write the random worlds' folders (``swarmcov world random``'s four files) into the
         world root; folders already there must hold the same bytes."""
-        if self.random_worlds and self.world_root is None:
-            raise ConfigError(f"{self.source}: the random worlds have no folder yet")
+        if not self.random_worlds:
+            return
         root = self.world_root
+        if root is None:
+            raise ConfigError(f"{self.source}: the random worlds have no folder yet")
         write_worlds([(w.label, w.drawn, root / w.label) for w in self.random_worlds])
 
     @property
