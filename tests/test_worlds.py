@@ -263,6 +263,30 @@ def test_least_clearance_of_each_row_is_the_exact_least(spec, seed):
         np.testing.assert_array_equal(w.least_clearance(steps, R), want)
 
 
+@HYP
+@given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([R, R + C, 0.1]))
+def test_fast_circle_test_gives_the_numpy_tests_answers(seed, margin):
+    """Segments decided by the compiled pass get the exact numpy test's answers, random ones
+    and ones tangent to a circle's limit within round-off on either side."""
+    from swarmcov.world.shapes import _circle_segments_clear_exact
+
+    rng = np.random.default_rng(seed)
+    obs = np.column_stack([rng.uniform(0.1, 0.9, (5, 2)), rng.uniform(0.02, 0.1, 5)])
+    k = rng.integers(0, 5, 80)
+    need = obs[k, 2] + margin
+    fac = rng.choice([1.0, 1 + 1e-15, 1 - 1e-15, 1 - GEOM_TOL, 1 + 1e-11, 1 - 1e-11, 0.5], 80)
+    u = rng.normal(size=(80, 2))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    foot = obs[k, :2] + (fac * need)[:, None] * u  # the segment passes through it, tangent
+    along = np.column_stack([-u[:, 1], u[:, 0]]) * rng.uniform(0.0, 0.3, (80, 1))
+    a = np.vstack([foot - along, rng.uniform(-0.1, 1.1, (40, 2))])
+    b = np.vstack([foot + along, rng.uniform(-0.1, 1.1, (40, 2))])
+    b[:5] = a[:5]  # points
+    want = _circle_segments_clear_exact(a, b, obs, margin)
+    np.testing.assert_array_equal(circle_segments_clear(a, b, obs, margin), want)
+    assert want.any() and not want.all()
+
+
 def test_circle_only_worlds_keep_their_arrays_and_bits():
     obs = [[0.2, 0.2, 0.12], [0.8, 0.8, 0.12], [0.8, 0.2, 0.05]]
     w = World(obstacles=obs)

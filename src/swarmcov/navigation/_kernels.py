@@ -1916,6 +1916,7 @@ def _mission_kernels() -> list[tuple[Any, tuple[Any, ...] | None]]:
         (_linalg._solve_block, (_F2, _F2, _I8, _F2)),
         (geometry.point_clearances, (_F2, _F2, _F1)),
         (geometry.segments_clear, (_F2, _F2, _F2, _F8, _F8, _F8, status)),
+        (geometry.circles_clear, (_F2, _F2, _F2, _F8, _F8, _F8, _F8, status)),
     ]
 
 

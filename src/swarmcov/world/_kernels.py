@@ -1,6 +1,6 @@
 """Numba kernels of the obstacle geometry: distances from points and segments to every edge of
 the obstacles' rings, in one pass over the edges (for geometries with few edges, where a tree's
-per-query overhead costs more than the search).
+per-query overhead costs more than the search), and from segments to circle centres.
 
 Shapes: points ``(q, 2)``; segments ``a[k] -> b[k]`` ``(n, 2)`` each; edges ``(E, 4)`` of
 ``(x0, y0, x1, y1)``, every one of positive length, the rings of a polygonal geometry. Strict
@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["point_clearances", "segments_clear", "warm"]
+__all__ = ["circles_clear", "point_clearances", "segments_clear", "warm"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -142,10 +142,58 @@ def segments_clear(
     return undecided
 
 
+@njit(cache=True, error_model="numpy")
+def circles_clear(
+    a: np.ndarray,
+    b: np.ndarray,
+    obs: np.ndarray,
+    margin: float,
+    keep: float,
+    rel: float,
+    scale: float,
+    out: np.ndarray,
+) -> int:
+    """``out[k]``: whether the segment ``a[k] -> b[k]`` (a point when ``a[k] == b[k]``) keeps
+    a distance of at least ``keep * (r + margin)`` from the centre of every circle ``(x, y, r)``
+    of ``obs``: 1 when it does by more than its tolerance, 0 when it does not by more than
+    it, 2 when it is within it (undecided); returns how many are undecided. The tolerance is
+    ``rel`` times the largest of ``scale`` and the segment's coordinates' magnitude."""
+    m = obs.shape[0]
+    undecided = 0
+    for k in range(a.shape[0]):
+        ax = a[k, 0]
+        ay = a[k, 1]
+        sx = b[k, 0] - ax
+        sy = b[k, 1] - ay
+        dd = sx * sx + sy * sy
+        tol = rel * max(scale, abs(ax), abs(ay), abs(b[k, 0]), abs(b[k, 1]))
+        state = 1
+        for j in range(m):
+            rx = obs[j, 0] - ax
+            ry = obs[j, 1] - ay
+            t = 0.0
+            if dd > 0.0:
+                t = min(max((rx * sx + ry * sy) / dd, 0.0), 1.0)
+            cx = rx - t * sx
+            cy = ry - t * sy
+            d = math.sqrt(cx * cx + cy * cy)
+            lim = keep * (obs[j, 2] + margin)
+            if d < lim - tol:
+                state = 0
+                break
+            if d <= lim + tol:
+                state = 2
+        out[k] = state
+        undecided += state == 2
+    return undecided
+
+
 def warm() -> None:
-    """Compile (or load from the cache) both kernels for the arrays the geometry passes."""
+    """Compile (or load from the cache) the kernels for the arrays the geometry passes."""
     e = np.array([[0.0, 0.0, 1.0, 0.0]])
     p = np.zeros((1, 2))
     out = np.empty(1)
     point_clearances(p, e, out)
-    segments_clear(p, p.copy(), e, 0.5, 1e-9, 1.0, np.empty(1, dtype=np.int8))
+    status = np.empty(1, dtype=np.int8)
+    segments_clear(p, p.copy(), e, 0.5, 1e-9, 1.0, status)
+    circles_clear(p, p.copy(), np.array([[1.0, 1.0, 0.5]]), 0.1, 1.0, 1e-9, 1.0, status)

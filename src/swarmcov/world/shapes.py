@@ -174,12 +174,54 @@ def polygon_edges(geometry: BaseGeometry | None) -> np.ndarray:
     return edges[np.any(edges[:, :2] != edges[:, 2:], axis=1)]
 
 
+# ------------------------------------------------------------------ one pass over the edges
+# Up to these many edges a compiled pass over every (query, edge) pair costs less than shapely's
+# tree queries, which are mostly call overhead for a few queries at a time (measured by
+# bench/bench_geometry.py; the line-of-sight pass skips the edges whose bounding box is out of
+# reach, the clearance pass cannot skip as many). Its distances only decide the queries clearly
+# on one side of a threshold: those within _FILTER_REL of the coordinates' magnitude of it go
+# to shapely, so every answer is shapely's.
+_SIGHT_EDGES = 16384
+_CLEARANCE_EDGES = 1024
+_FILTER_REL = 1e-9
+
+
+def _c(x: np.ndarray) -> np.ndarray:
+    """A writable C-ordered float copy (the one array type the kernels are compiled for)."""
+    return np.array(x, dtype=float, order="C")
+
+
 # --------------------------------------------------------------------------- circles
 def circle_segments_clear(
     a: np.ndarray, b: np.ndarray, obs: np.ndarray, margin: float
 ) -> np.ndarray:
     """Whether each segment ``a[k] -> b[k]`` (``(n, 2)`` each) keeps a distance ``>= r_o +
-    margin`` from every circle centre of ``obs`` ``(m, 3)``, ``(n,)`` bool."""
+    margin`` from every circle centre of ``obs`` ``(m, 3)``, ``(n,)`` bool.
+
+    A compiled pass decides the segments clear of every circle's limit by more than round-off
+    (:data:`_FILTER_REL` of the coordinates' magnitude) either way; the rest get the exact
+    numpy test, so every answer is that test's."""
+    n = len(a)
+    if len(obs) == 0 or n == 0:
+        return np.ones(n, dtype=bool)
+    obs_c = _c(obs)
+    scale = max(1.0, float(np.abs(obs_c).max()), abs(float(margin)))
+    status = np.empty(n, dtype=np.int8)
+    undecided = _kernels.circles_clear(
+        _c(a), _c(b), obs_c, float(margin), 1.0 - GEOM_TOL, _FILTER_REL, scale, status
+    )
+    if not undecided:
+        return status.view(bool)  # only 0 and 1
+    clear = status == 1
+    rows = np.flatnonzero(status == 2)
+    clear[rows] = _circle_segments_clear_exact(a[rows], b[rows], obs, margin)
+    return clear
+
+
+def _circle_segments_clear_exact(
+    a: np.ndarray, b: np.ndarray, obs: np.ndarray, margin: float
+) -> np.ndarray:
+    """:func:`circle_segments_clear` in numpy alone (the reference of its compiled pass)."""
     if len(obs) == 0:
         return np.ones(len(a), dtype=bool)
     d = b - a  # (n, 2)
@@ -199,23 +241,6 @@ def _circle_clearance(pts: np.ndarray, obs: np.ndarray) -> np.ndarray:
         return np.full(len(pts), np.inf)
     d = np.linalg.norm(pts[:, None, :] - obs[None, :, :2], axis=2)
     return np.min(d - obs[None, :, 2], axis=1)
-
-
-# ------------------------------------------------------------------ one pass over the edges
-# Up to these many edges a compiled pass over every (query, edge) pair costs less than shapely's
-# tree queries, which are mostly call overhead for a few queries at a time (measured by
-# bench/bench_geometry.py; the line-of-sight pass skips the edges whose bounding box is out of
-# reach, the clearance pass cannot skip as many). Its distances only decide the queries clearly
-# on one side of a threshold: those within _FILTER_REL of the coordinates' magnitude of it go
-# to shapely, so every answer is shapely's.
-_SIGHT_EDGES = 16384
-_CLEARANCE_EDGES = 1024
-_FILTER_REL = 1e-9
-
-
-def _c(x: np.ndarray) -> np.ndarray:
-    """A writable C-ordered float copy (the one array type the kernels are compiled for)."""
-    return np.array(x, dtype=float, order="C")
 
 
 # --------------------------------------------------------------------------- the set
