@@ -1898,9 +1898,10 @@ def navigate_step(
 
 
 # ============================================================================ first run
-COMPILE_SECONDS = 10
+COMPILE_SECONDS = 40
 """About how long :func:`compile_kernels` takes from an empty cache (2 cores; see
-``bench/bench_compile.py``)."""
+``bench/bench_compile.py``: 37 s of wall time, 60 s of CPU on an AMD EPYC of the first Zen
+generation)."""
 
 
 def _mission_kernels() -> list[tuple[Any, tuple[Any, ...] | None]]:
