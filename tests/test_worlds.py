@@ -223,6 +223,7 @@ def _near_the_edges(edges: np.ndarray, margin: float, rng: np.random.Generator):
     return a, b
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in linestrings")  # the nan
 @HYP
 @given(spec=worlds(), seed=st.integers(0, 2**32 - 1))
 def test_fast_segment_test_gives_shapelys_answers(spec, seed):
@@ -236,6 +237,7 @@ def test_fast_segment_test_gives_shapelys_answers(spec, seed):
         a, b = _near_the_edges(shapes.edges, margin, rng)
         a = np.vstack([a, rng.uniform(-0.1, 1.1, (40, 2))])
         b = np.vstack([b, rng.uniform(-0.1, 1.1, (40, 2))])
+        a[-1, 0] = np.nan  # not a number: undecided, left to shapely
         thr = margin - GEOM_TOL * margin
         want = shapes._shapes_clear_exact(a, b, thr)
         np.testing.assert_array_equal(shapes.shapes_clear(a, b, margin), want)
@@ -256,6 +258,7 @@ def test_least_clearance_of_each_row_is_the_exact_least(spec, seed):
         t = rng.uniform(0, 1, (10, 1))
         steps[:10, 0] = e[:, :2] + t * (e[:, 2:] - e[:, :2])  # on the surface
     steps[10:15, 1:] = steps[10:15, :1]  # rows of equal points
+    steps[20, 3, 1] = np.nan  # a row with a point not a number
     want = w.clearance(steps.reshape(-1, 2), R).reshape(30, 7).min(axis=1)
     np.testing.assert_array_equal(w.least_clearance(steps, R), want)
     with pytest.MonkeyPatch.context() as mp:
@@ -282,6 +285,7 @@ def test_fast_circle_test_gives_the_numpy_tests_answers(seed, margin):
     a = np.vstack([foot - along, rng.uniform(-0.1, 1.1, (40, 2))])
     b = np.vstack([foot + along, rng.uniform(-0.1, 1.1, (40, 2))])
     b[:5] = a[:5]  # points
+    b[-1, 1] = np.nan  # not a number: undecided, left to the numpy test
     want = _circle_segments_clear_exact(a, b, obs, margin)
     np.testing.assert_array_equal(circle_segments_clear(a, b, obs, margin), want)
     assert want.any() and not want.all()

@@ -65,7 +65,7 @@ def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
             if d2 < best:
                 best = d2
         d = math.sqrt(best)
-        out[k] = -d if odd else d
+        out[k] = math.nan if px != px or py != py else (-d if odd else d)
 
 
 @njit(cache=True, error_model="numpy")
@@ -133,7 +133,7 @@ def segments_clear(
             if d < thr - tol:
                 state = 0
                 break
-            if d <= far:
+            if not d > far:  # within the tolerance, or not a number: undecided
                 state = 2
         if state == 1 and odd:
             state = 0
@@ -181,7 +181,7 @@ def circles_clear(
             if d < lim - tol:
                 state = 0
                 break
-            if d <= lim + tol:
+            if not d > lim + tol:  # within the tolerance, or not a number: undecided
                 state = 2
         out[k] = state
         undecided += state == 2

@@ -297,9 +297,13 @@ class World:
         total = (np.minimum(approx, self.boundary_clearance(pts)) - radius).reshape(s, n)
         # a row's least point is within 2 err of the least estimate (its own errs by err, and
         # so does that of the point estimated least)
-        rows, cols = np.nonzero(total <= total.min(axis=1)[:, None] + 2.0 * err)
+        low = total.min(axis=1)
+        pick = total <= low[:, None] + 2.0 * err
+        pick[~np.isfinite(low)] = True  # a point not finite: the whole row exactly
+        rows, cols = np.nonzero(pick)
         out = np.full(s, np.inf)
-        np.minimum.at(out, rows, self.clearance(p[rows, cols], radius))
+        with np.errstate(invalid="ignore"):  # a point not a number gives its row nan, as min does
+            np.minimum.at(out, rows, self.clearance(p[rows, cols], radius))
         return out
 
     # -------------------------------------------------------------- masks
