@@ -162,7 +162,7 @@ class Recorder:
         self._stall_distance = stall_distance  # net displacement over STALL_WINDOW steps
         self._arrival = arrival
         self._window: list[np.ndarray] = []
-        self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # steps not yet counted
+        self._pending_goals: list[np.ndarray] = []  # of the last steps of positions, not counted
         self.stalled_in_iteration = 0
         self.stalled_steps = 0
         self.cost_rows: list[tuple[int, float, float, float]] = []
@@ -232,7 +232,7 @@ class Recorder:
         next :meth:`flush`."""
         self.positions.append(positions)
         self.step_iteration.append(iteration)
-        self._pending.append((positions, goals))
+        self._pending_goals.append(goals)
 
     def flush(self) -> None:
         """The clearances and stalled robots of the steps recorded since the last flush, in
@@ -242,13 +242,13 @@ class Recorder:
         steps comes from one call and their robot distances from one pass over all pairs (per
         step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
         than in search); each value is the one a query of its step alone gives."""
-        if not self._pending:
+        if not self._pending_goals:
             return
-        steps = np.stack([q for q, _ in self._pending])
-        goals = np.stack([g for _, g in self._pending])
+        steps = np.stack(self.positions[-len(self._pending_goals) :])
+        goals = np.stack(self._pending_goals)
         obstacle = self._least_clearance(steps)
         near = nearest_distances_of_steps(steps)
-        self._pending.clear()
+        self._pending_goals.clear()
         # the window before these steps, then the steps: step k moved from the positions
         # STALL_WINDOW entries before it, when the iteration has had that many
         seq = np.concatenate([np.stack(self._window), steps]) if self._window else steps

@@ -1949,8 +1949,8 @@ def _warm_kernels_elsewhere() -> None:
 
 # compile_kernels splits a cold compilation over two processes: a helper compiles these (the
 # neighbour grid, the safety projection, the forward substitution, the obstacle geometry's
-# kernels) into the cache while this
-# process compiles the HRVO choice; navigate_step then loads the helper's from the cache.
+# kernels) into the cache while this process compiles the HRVO choice; navigate_step then
+# loads the helper's from the cache.
 _HELPER_KERNELS = (
     "build_grid", "sorted_points", "knn_of", "pairs_within", "scale_pairs",
     "static_fractions_into",

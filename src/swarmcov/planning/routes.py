@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from ..world.shapes import ObstacleSet
 from .sight import segment_clear
 
 __all__ = ["PaddedRoutes", "advance", "current_targets"]
@@ -64,16 +63,10 @@ class PaddedRoutes:
             rest = np.flatnonzero(~passed)
             if len(rest):
                 r = a[rest]
-                passed[rest] = _clear(positions[r], pad[r, idx[r] + 1], obstacles, margin)
+                passed[rest] = segment_clear(positions[r], pad[r, idx[r] + 1], obstacles, margin)
             if not passed.any():
                 return idx
             idx[a[passed]] += 1
-
-
-def _clear(a: np.ndarray, b: np.ndarray, obstacles: Any, margin: float) -> np.ndarray:
-    if isinstance(obstacles, ObstacleSet):
-        return obstacles.segment_clear(a, b, margin)
-    return segment_clear(a, b, obstacles, margin)
 
 
 def current_targets(routes: Sequence[np.ndarray] | PaddedRoutes, index: np.ndarray) -> np.ndarray:

@@ -35,6 +35,13 @@ def _point_segment_d2(px: float, py: float, x0: float, y0: float, ex: float, ey:
     return cx * cx + cy * cy
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _crosses_ray(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Whether the ray from ``(px, py)`` to ``+x`` crosses the edge ``(x0, y0) -> (x1, y1)``
+    (half-open in ``y``, so that a ring's vertex on the ray counts once)."""
+    return (y0 > py) != (y1 > py) and px < x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+
+
 @njit(cache=True, error_model="numpy")
 def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
     """``out[k]``: the distance from ``p[k]`` to the nearest edge, negative when the ray from
@@ -53,9 +60,8 @@ def point_clearances(p: np.ndarray, e: np.ndarray, out: np.ndarray) -> None:
             y1 = e[j, 3]
             ex = x1 - x0
             ey = y1 - y0
-            if (y0 > py) != (y1 > py):
-                if px < x0 + (py - y0) * ex / ey:
-                    odd = not odd
+            if _crosses_ray(px, py, x0, y0, x1, y1):
+                odd = not odd
             # the edge's bounding box is at least as far as the edge: skip it when no nearer
             gx = max(min(x0, x1) - px, px - max(x0, x1), 0.0)
             gy = max(min(y0, y1) - py, py - max(y0, y1), 0.0)
@@ -113,9 +119,8 @@ def segments_clear(
             y1 = e[j, 3]
             ex = x1 - x0
             ey = y1 - y0
-            if (y0 > ay) != (y1 > ay):
-                if ax < x0 + (ay - y0) * ex / ey:
-                    odd = not odd
+            if _crosses_ray(ax, ay, x0, y0, x1, y1):
+                odd = not odd
             if max(x0, x1) < lo_x or min(x0, x1) > hi_x or max(y0, y1) < lo_y or min(y0, y1) > hi_y:
                 continue
             d2 = _point_segment_d2(ax, ay, x0, y0, ex, ey)
