@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results
+
 # Dask's workers run with one BLAS/OpenMP thread; this process does the same.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -35,6 +37,7 @@ def main() -> None:
     p.add_argument("--preset", default="paper", help="benchmark preset (paper)")
     p.add_argument("--worlds", type=int, help="run only the first K worlds")
     args = p.parse_args()
+    rec = Results(f"bench_benchmark-{args.preset}")
 
     from dataclasses import replace
 
@@ -71,6 +74,8 @@ def main() -> None:
         f"{'world':8s} {'controller':22s} {'wall s':>8s} {'CPU s':>8s} {'mission s':>10s} "
         f"{'RTF':>7s}"
     )
+    keys = ("world", "controller", "wall_s", "cpu_s", "mission_s", "analysis_s")
+    rec.table("runs", [dict(zip(keys, r, strict=True)) for r in rows])
     by_pair: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
     for world, controller, wall, cpu, mission_s, _ in rows:
         by_pair.setdefault((world, controller), []).append((wall, cpu, mission_s))
@@ -95,6 +100,15 @@ def main() -> None:
         f"estimate for the preset ({len(full.seeds)} seed(s), {len(full.worlds)} worlds) on "
         f"{args.workers} free workers: {total / 60:.1f} min"
     )
+    rec.value("preset", args.preset)
+    rec.value("seeds", args.seeds)
+    rec.value("workers", args.workers)
+    rec.value("mean_wall_s", mean_run)
+    rec.value("mean_cpu_s", mean_cpu)
+    rec.value("mean_analysis_s", mean_analysis)
+    rec.value("preset_runs", runs)
+    rec.value("estimate_min", total / 60)
+    rec.save()
 
 
 if __name__ == "__main__":

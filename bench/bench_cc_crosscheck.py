@@ -43,6 +43,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from _results import Results
+
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
@@ -122,6 +124,7 @@ def main() -> int:
     p.add_argument("--lloyd", type=int, default=300, help="Lloyd iterations at most (300)")
     p.add_argument("--restarts", type=int, default=10, help="restarts of the R column (10)")
     args = p.parse_args()
+    rec = Results("bench_cc_crosscheck", packages=("coverage-control",))
 
     from swarmcov.experiments.benchmark import load_benchmark, run_benchmark
     from swarmcov.experiments.benchmark.crosscheck import (
@@ -162,6 +165,7 @@ def main() -> int:
             f"{'CC s':>6s} {'NO':>7s} {'R':>7s}"
         )
         ratios = []
+        table = []
         for label, run_dir, folder in runs:
             run = load_run(run_dir)
             start, final = run.positions[0], run.positions[-1]
@@ -191,6 +195,14 @@ def main() -> int:
                     break
             near = cc_objective(core, folder, cc_near_optimal(core, folder)) / c0
             restarts = cc_objective(core, folder, restart_goals(run, start, args.restarts)) / c0
+            table.append(
+                {"world": label, "start_cc": c0, "swarmcov": ours,
+                 "online": None if plain == "-" else float(plain), "cc": theirs,
+                 "ratio": ours / theirs, "swarmcov_own": ours_sw, "cc_own": theirs_sw,
+                 f"cc_h{args.hold}": held / c0, "lloyd30_own": lloyd[min(29, len(lloyd) - 1)],
+                 "lloyd_fixed_own": lloyd[-1], "cc_s": cc_time, "near_optimal": near,
+                 "restarts": restarts}
+            )  # fmt: skip
             print(
                 f"{label:8s} {c0:12.4e} {ours:9.4f} {plain:>7s} {theirs:9.4f} {ours / theirs:7.3f} "
                 f"{ours_sw:9.4f} {theirs_sw:9.4f} {held / c0:8.4f} "
@@ -199,10 +211,17 @@ def main() -> int:
             )
     worst = max(ratios)
     verdict = "met" if worst <= TARGET else "not met"
-    print(
+    line = (
         f"* swarmcov's own cost (8 m cells); ratio mean {sum(ratios) / len(ratios):.3f}, "
         f"max {worst:.3f}, target <= {TARGET:.2f}: {verdict}"
     )
+    print(line)
+    rec.table("worlds", table)
+    rec.value("steps", args.steps)
+    rec.value("hold", args.hold)
+    rec.value("restarts", args.restarts)
+    rec.target(line.lstrip("* "), worst <= TARGET)
+    rec.save()
     return 0 if worst <= TARGET else 1
 
 

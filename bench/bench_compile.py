@@ -32,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results
+
 TARGET_S = 10.0
 
 _CHILD = r"""
@@ -104,6 +106,8 @@ def _run(cache: str, out: Path) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.parse_args(argv)
+    rec = Results("bench_compile")
+    whole = []
     with tempfile.TemporaryDirectory() as tmp:
         each, runs = Path(tmp, "each"), Path(tmp, "runs")
         for d in (each, runs):
@@ -131,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise SystemExit("kernels_cached() disagrees with the cache")
             label = f"compile_kernels(processes={processes})"
             print(f"{label:34s} {'':7s} {w0:7.2f} {c0:8.2f} {w1:7.3f}")
+            whole.append({"case": label, "cold_s": w0, "cold_cpu_s": c0, "warm_s": w1})
         run_dir = Path(tmp, "run-cache")
         run_dir.mkdir()
         cold_run = _run(str(run_dir), runs / "cold")
@@ -140,10 +145,21 @@ def main(argv: list[str] | None = None) -> int:
             f"{warm_run[0]:7.3f}"
         )
     met = "met" if cold_run[1] <= TARGET_S else "not met"
-    print(
+    line = (
         f"target: first run (empty cache) <= {TARGET_S:.0f} s CPU: {cold_run[1]:.1f} s CPU "
         f"({cold_run[0]:.1f} s wall), warm {warm_run[0]:.1f} s wall: {met}"
     )
+    print(line)
+    rec.table(
+        "kernels",
+        [{"kernel": name, "mission": used, "cold_s": w, "cold_cpu_s": c, "warm_s": warm[name][0]}
+         for name, used, w, c in cold],
+    )  # fmt: skip
+    whole.append({"case": "swarmcov run --iterations 1", "cold_s": cold_run[0],
+                  "cold_cpu_s": cold_run[1], "warm_s": warm_run[0]})  # fmt: skip
+    rec.table("whole", whole)
+    rec.target(line, met == "met")
+    rec.save()
     return 0
 
 

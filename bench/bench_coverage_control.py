@@ -47,6 +47,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results
+
 CHILD = r"""
 import cProfile, io, json, pstats, resource, sys, time
 import numpy as np
@@ -184,6 +186,7 @@ def main() -> int:
     p.add_argument("--profile", action="store_true", help="cProfile the mission (stderr)")
     p.add_argument("--timeout", type=float, default=3600.0)
     args = p.parse_args()
+    rec = Results("bench_coverage_control-big" if args.big else "bench_coverage_control")
     size, robots = (2048, 128) if args.big else (1024, 32)
     wall_target, rss_target = (300.0, 4.0) if args.big else (60.0, 2.0)
     check = args.check if args.check is not None else (0.0 if args.big else 1e-30)
@@ -231,10 +234,17 @@ def main() -> int:
         and r["collisions"] == 0
         and r["mission_s"] >= 600.0 - 1e-9
     )
-    print(
+    line = (
         f"target ({label}, 600 s: <= {wall_target:.0f} s, <= {rss_target:.0f} GiB, 0 collisions): "
         f"{'met' if ok else 'not met'}"
     )
+    print(line)
+    rec.table("case", [{"case": label, "size_m": size, **r, "s_per_solve": per_solve}])
+    rec.value("overrides", keys)
+    rec.value("check_tol", check)
+    rec.value("targets", {"wall_s": wall_target, "peak_rss_gib": rss_target})
+    rec.target(line, ok)
+    rec.save()
     return 0 if ok else 1
 
 

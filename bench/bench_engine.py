@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from _results import Results
+
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "0000152"
 TARGET_RATIO = 0.95
@@ -58,6 +60,7 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--iterations", type=int, default=100)
     args = p.parse_args()
+    rec = Results("bench_engine")
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "baseline"
         subprocess.run(
@@ -88,7 +91,20 @@ def main() -> int:
     ratio = med["engine"] / med["baseline"]
     print(f"ratio engine / baseline: {ratio:.3f} (same mission time: {same})")
     met = ratio >= TARGET_RATIO
-    print(f"target: real-time factor within 5% of the baseline: {'met' if met else 'NOT met'}")
+    line = f"target: real-time factor within 5% of the baseline: {'met' if met else 'NOT met'}"
+    print(line)
+    rec.table(
+        "repeats",
+        [{"repeat": k + 1, "code": name, "wall_s": r["wall"], "mission_s": r["mission"],
+          "rtf": r["mission"] / r["wall"]}
+         for name, v in runs.items() for k, r in enumerate(v)],
+    )  # fmt: skip
+    rec.value("baseline", args.baseline)
+    rec.value("median_rtf", med)
+    rec.value("ratio", ratio)
+    rec.value("same_mission_time", same)
+    rec.target(line, met)
+    rec.save()
     return 0 if met else 1
 
 

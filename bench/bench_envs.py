@@ -32,6 +32,7 @@ import time
 
 import gymnasium
 import numpy as np
+from _results import Results
 
 import swarmcov
 import swarmcov.envs
@@ -128,6 +129,7 @@ def main() -> int:
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--seeds", type=int, default=4)
     args = p.parse_args()
+    rec = Results("bench_envs", packages=("gymnasium", "pettingzoo"))
     _one_seed(["iterations=2", "navigation.timeout=0.5"], 0, {k: [] for k in NAMES})  # compile
 
     overrides = [f"iterations={args.iterations}"]
@@ -138,10 +140,13 @@ def main() -> int:
         f"mission and the environment within {max(gaps):.1e}"
     )
     print(f"  {'':14s} {'wall ms':>8s} {'cpu ms':>8s}   paired ratio to mission: wall, cpu")
+    table = []
     for name in NAMES:
         wall = np.nanmedian([t[0] for t in runs[name]])
         cpu = np.nanmedian([t[1] for t in runs[name]])
         rw, rc = (_paired(runs[name], runs["mission"], k) for k in (0, 1))
+        table.append({"step": name, "what": NAMES[name], "wall_ms": 1e3 * wall,
+                      "cpu_ms": 1e3 * cpu, "ratio_wall": rw, "ratio_cpu": rc})  # fmt: skip
         print(
             f"  {name:14s} {1e3 * wall:8.2f} {1e3 * cpu:8.2f}   {rw:5.3f}, {rc:5.3f}"
             f"   {NAMES[name]}"
@@ -151,10 +156,18 @@ def main() -> int:
     ratio = _paired(runs["env+expert"], runs["mission"], 0)
     cpu_ratio = _paired(runs["env+expert"], runs["mission"], 1)
     verdict = "met" if ratio <= TARGET_RATIO else "not met"
-    print(
+    line = (
         f"target: env step (with expert) <= {TARGET_RATIO:.2f} x mission step (wall): "
         f"{ratio:.3f} x, {verdict} (cpu {cpu_ratio:.3f} x)"
     )
+    print(line)
+    rec.table("steps", table)
+    rec.value("iterations", args.iterations)
+    rec.value("seeds", args.seeds)
+    rec.value("max_final_gap", max(gaps))
+    rec.value("driver_ratio", {"wall": w, "cpu": c})
+    rec.target(line, verdict == "met")
+    rec.save()
     return 0
 
 

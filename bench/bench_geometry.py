@@ -28,6 +28,7 @@ import argparse
 import time
 
 import numpy as np
+from _results import Results
 
 import swarmcov
 from swarmcov.world import World
@@ -108,7 +109,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7, choices=range(1, 1001), metavar="K")
     args = p.parse_args()
+    rec = Results("bench_geometry", packages=("shapely",))
     rng = np.random.default_rng(0)
+    table = []
     head = (
         f"{'world':<14} {'edges':>5} {'query':<24} {'forced':>6} {'compiled_us':>11} "
         f"{'shapely_us':>10} {'ratio':>6}"
@@ -118,6 +121,10 @@ def main() -> int:
         edges = len(world.obstacle_set.edges)
         rows = _rows(name, world, rng, args.repeats)
         for query, was_forced, fast, slow in rows:
+            table.append(
+                {"world": name, "edges": edges, "query": query, "forced": was_forced,
+                 "compiled_us": fast * 1e6, "shapely_us": slow * 1e6, "ratio": fast / slow}
+            )  # fmt: skip
             print(
                 f"{name:<14} {edges:>5} {query:<24} {'yes' if was_forced else '':>6} "
                 f"{fast * 1e6:>11.1f} {slow * 1e6:>10.1f} {fast / slow:>6.2f}"
@@ -126,6 +133,11 @@ def main() -> int:
         f"(the pass is used up to {shapes_module._SIGHT_EDGES} edges for line of sight and "
         f"{shapes_module._CLEARANCE_EDGES} for clearance; shapely alone above)"
     )
+    rec.table("queries", table)
+    rec.value("repeats", args.repeats)
+    rec.value("sight_edges", shapes_module._SIGHT_EDGES)
+    rec.value("clearance_edges", shapes_module._CLEARANCE_EDGES)
+    rec.save()
     return 0
 
 

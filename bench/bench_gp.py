@@ -31,6 +31,7 @@ import copy
 import time
 
 import numpy as np
+from _results import Results
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF
 from threadpoolctl import threadpool_info, threadpool_limits
@@ -187,23 +188,29 @@ def pin_entry_us(threads: int = 2, calls: int = 20_000) -> float:
         return 1e6 * (time.perf_counter() - t0) / calls
 
 
-def pin_table(sizes: list[int], repeats: int, seed: int, threads: int = 2) -> None:
+def pin_table(sizes: list[int], repeats: int, seed: int, rec: Results, threads: int = 2) -> None:
     print(f"# add {NEW} to M and read the grid posterior, {threads} BLAS threads process-wide")
     print("# pinned: the estimator's methods (BLAS on one thread inside each call);")
     print("# unpinned: the same computation with the pin bypassed; ratio = unpinned / pinned")
     cols = ["M", "pinned_ms", "unpinned_ms", "ratio", "max_diff_mean"]
     print(" ".join(f"{c:>13}" for c in cols))
+    rows = []
     for m in sizes:
         row = measure_pin(m, repeats, seed, threads)
+        rows.append(row)
         print(
             f"{row['M']:>13d} {row['pinned_ms']:>13.2f} {row['unpinned_ms']:>13.2f} "
             f"{row['ratio']:>13.2f} {row['max_abs_diff_mean']:>13.2e}",
             flush=True,
         )
-    print(f"# entering the pin: {pin_entry_us(threads):.1f} us per call", flush=True)
+    entry = pin_entry_us(threads)
+    print(f"# entering the pin: {entry:.1f} us per call", flush=True)
+    rec.table("pin", rows)
+    rec.value("pin_threads", threads)
+    rec.value("pin_entry_us", entry)
 
 
-def stream_cells(total: int, seed: int) -> None:
+def stream_cells(total: int, seed: int, rec: Results) -> None:
     """Print per-iteration cost of the cells estimator over a stream of ``total`` measurements.
 
     Measurements arrive 16 at a time, uniformly over the unit square; each add is followed by
@@ -218,6 +225,7 @@ def stream_cells(total: int, seed: int) -> None:
     cols = ["measurements", "cells", "median_ms", "max_ms", "total_s"]
     print(" ".join(f"{c:>13}" for c in cols))
     times: list[float] = []
+    rows = []
     start = time.perf_counter()
     while est.n_points < total:
         x = rng.random((NEW, 2))
@@ -228,12 +236,18 @@ def stream_cells(total: int, seed: int) -> None:
         times.append(time.perf_counter() - t0)
         if est.n_points % report == 0 or est.n_points >= total:
             ms = 1e3 * np.asarray(times)
+            rows.append(
+                {"measurements": est.n_points, "cells": est.n_cells,
+                 "median_ms": float(np.median(ms)), "max_ms": float(ms.max()),
+                 "total_s": time.perf_counter() - start}
+            )  # fmt: skip
             print(
                 f"{est.n_points:>13d} {est.n_cells:>13d} "
                 f"{np.median(ms):>13.1f} {ms.max():>13.1f} {time.perf_counter() - start:>13.1f}",
                 flush=True,
             )
             times = []
+    rec.table("cells_stream", rows)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -263,16 +277,20 @@ def main(argv: list[str] | None = None) -> int:
         help="also stream N measurements through the cells estimator",
     )
     args = parser.parse_args(argv)
+    rec = Results("bench_gp", packages=("scikit-learn",))
     with threadpool_limits(limits=args.threads, user_api="blas"):
-        met = run_table(args.sizes, args.repeats, args.seed)
+        met = run_table(args.sizes, args.repeats, args.seed, rec)
         if args.cells:
-            stream_cells(args.cells, args.seed)
+            stream_cells(args.cells, args.seed, rec)
     if args.pin_sizes:
-        pin_table(args.pin_sizes, args.repeats, args.seed)
+        pin_table(args.pin_sizes, args.repeats, args.seed, rec)
+    rec.value("repeats", args.repeats)
+    rec.value("process_blas_threads", args.threads)
+    rec.save()
     return 0 if met in (True, None) else 1
 
 
-def run_table(sizes: list[int], repeats: int, seed: int) -> bool | None:
+def run_table(sizes: list[int], repeats: int, seed: int, rec: Results) -> bool | None:
     threads = ", ".join(f"{i['internal_api']}={i['num_threads']}" for i in threadpool_info())
     print(f"# add {NEW} to M, mean+variance on {len(World().centres)} cells")
     print(f"# BLAS threads of the process (scikit-learn's; ours pins 1): {threads}")
@@ -283,8 +301,10 @@ def run_table(sizes: list[int], repeats: int, seed: int) -> bool | None:
             "max_diff_var"]  # fmt: skip
     print(" ".join(f"{c:>13}" for c in cols))
     met: bool | None = None
+    rows = []
     for m in sizes:
         row = measure(m, repeats, seed)
+        rows.append(row)
         print(
             f"{row['M']:>13d} {row['ours_ms']:>13.2f} {row['sklearn_ms']:>13.1f} "
             f"{row['speedup']:>13.1f} {row['best_speedup']:>13.1f} {row['work_ratio']:>13.1f} "
@@ -297,11 +317,13 @@ def run_table(sizes: list[int], repeats: int, seed: int) -> bool | None:
                 and row["max_abs_diff_mean"] <= TARGET_TOL
                 and row["max_abs_diff_var"] <= TARGET_TOL
             )
-            print(
+            line = (
                 f"# target 1 (M={TARGET_M}: >= {TARGET_SPEEDUP:.0f}x, equal to {TARGET_TOL:g}): "
-                f"{row['speedup']:.1f}x -> {'target met' if met else 'not met'}",
-                flush=True,
+                f"{row['speedup']:.1f}x -> {'target met' if met else 'not met'}"
             )
+            print(line, flush=True)
+            rec.target(line.lstrip("# "), met)
+    rec.table("update", rows)
     return met
 
 

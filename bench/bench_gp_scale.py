@@ -29,6 +29,7 @@ import resource
 import time
 
 import numpy as np
+from _results import Results
 from scipy.linalg import cho_factor, cho_solve
 from threadpoolctl import threadpool_info, threadpool_limits
 
@@ -137,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    rec = Results("bench_gp_scale")
     threads = ", ".join(f"{i['internal_api']}={i['num_threads']}" for i in threadpool_info())
     print(f"# cells estimator: {args.robots} robots random-walking (step std {args.step}),")
     print(f"# one measurement each per iteration, 2500-cell grid; process BLAS threads: {threads}")
@@ -204,6 +206,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name:<36} {target:>12} {got:>28}  {'met' if ok else 'not met'}")
     all_met = all(ok for *_, ok in checks)
     print(f"# target 2: {'target met' if all_met else 'not met'}")
+    rec.table(
+        "per_iteration",
+        [{"measurements": m, "median_ms": med, "max_ms": mx, "cells": c} for m, med, mx, c in rows],
+    )
+    rec.table(
+        "checks",
+        [{"check": n, "target": t, "measured": g, "met": ok} for n, t, g, ok in checks],
+    )
+    rec.value("robots", args.robots)
+    rec.value("measurements", est.n_points)
+    rec.value("cells", est.n_cells)
+    rec.value("stream_wall_s", wall)
+    rec.value("slowest_iteration_ms", 1e3 * slowest)
+    rec.value("peak_rss_mib", rss / 2**20)
+    rec.value("check_m", m_check)
+    rec.value("error_snapped", {"mean": err_mean, "variance": err_var})
+    rec.value("error_raw", {"mean": raw_mean, "mean_rms": raw_rms, "variance": raw_var})
+    rec.value("error_statistics", {"m": est.n_points, "mean": end_mean, "variance": end_var})
+    rec.target(f"target 2: {'target met' if all_met else 'not met'}", all_met)
+    rec.save()
     return 0 if all_met else 1
 
 

@@ -25,6 +25,7 @@ import sys
 import time
 
 import numpy as np
+from _results import Results
 from threadpoolctl import threadpool_limits
 
 import swarmcov
@@ -92,6 +93,7 @@ def main(argv=None) -> int:
     parser.add_argument("--no-presets", action="store_true")
     parser.add_argument("--iterations", type=int, default=PRESET_ITERATIONS)
     args = parser.parse_args(argv)
+    rec = Results("bench_liveness")
     with threadpool_limits(limits=1):
         rows = scenario3_table(args.sizes, args.seeds, args.sets) if args.sizes else []
         names = [] if args.no_presets else (args.presets or swarmcov.list_scenarios())
@@ -122,6 +124,12 @@ def main(argv=None) -> int:
                 f"{r['preset']:>12} | {r['stalled']:>8} {r['robot_steps']:>11} | "
                 f"{r['time_s']:>7.2f} {r['collisions']:>4}"
             )
+    rec.table("scenario3", rows)
+    rec.table("presets", presets)
+    rec.value("seeds", args.seeds)
+    rec.value("sets", args.sets)
+    rec.value("preset_iterations", args.iterations)
+    rec.save()
     return 0
 
 

@@ -43,6 +43,7 @@ import time
 
 import numpy as np
 import shapely
+from _results import Results
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
@@ -202,7 +203,7 @@ def _min_pair_clearance(spec, positions):
     return min(float(_nearest(q).min()) for q in positions) - 2 * spec.radius
 
 
-def blocks_table(with_pyrvo, repeats=3):
+def blocks_table(with_pyrvo, rec, repeats=3):
     """The Blocks table from ``repeats`` lockstep runs: each side's step time is the median of
     its per-run medians (the runs are identical but for the timings: checked)."""
     spec = blocks_spec()
@@ -217,6 +218,10 @@ def blocks_table(with_pyrvo, repeats=3):
             theirs = other["pyrvo ORCA"][1]
             print(f"run {k + 1}: swarmcov {ours:.3f} ms/step, pyrvo {theirs:.3f}, ratio", end=" ")
             print(f"{ours / theirs:.2f}")
+    rec.table(
+        "runs",
+        [{name: run[name][1] for name in runs} | {"run": k + 1} for k, run in enumerate(per_run)],
+    )
     ms_of = {name: float(np.median([run[name][1] for run in per_run])) for name in runs}
     rows = [
         (
@@ -247,6 +252,11 @@ def blocks_table(with_pyrvo, repeats=3):
         f"robot-steps alone and still, short of the goal; ms/step = median over {repeats} runs of "
         "each run's median step time"
     )
+    keys = ("simulator", "ms_per_step", "arrived", "robot_clearance", "obstacle_clearance",
+            "steps", "stalled")  # fmt: skip
+    rec.table("blocks", [dict(zip(keys, row, strict=True)) for row in rows])
+    rec.value("robots", spec.robots)
+    rec.value("repeats", repeats)
     if with_pyrvo:
         ratio = rows[0][1] / rows[1][1]
         met = (
@@ -255,10 +265,13 @@ def blocks_table(with_pyrvo, repeats=3):
             and rows[0][3] >= -CLEARANCE_TOL
             and rows[0][4] >= -CLEARANCE_TOL
         )
-        print(
+        line = (
             f"target <= 1.5x pyrvo, all arrived, no overlap: {'met' if met else 'not met'} "
             f"(ratio {ratio:.2f})"
         )
+        print(line)
+        rec.value("ratio", ratio)
+        rec.target(line, met)
 
 
 def _arrived_count(spec, positions):
@@ -289,9 +302,12 @@ def main(argv=None):
     if args.repeats < 1:
         parser.error(f"--repeats: must be at least 1, got {args.repeats}")
     if args.scenario == "blocks":
+        rec = Results("bench_navigation-blocks", packages=("pyrvo", "shapely"))
         with threadpool_limits(limits=1):
-            blocks_table(not args.no_pyrvo, args.repeats)
+            blocks_table(not args.no_pyrvo, rec, args.repeats)
+        rec.save()
         return
+    rec = Results("bench_navigation", packages=("pyrvo",))
     base = [] if args.only else list(DEFAULT_SIZES)
     sizes = base + [s for s in args.sizes if s not in base]
     with threadpool_limits(limits=1):  # one BLAS thread for both sides
@@ -324,6 +340,7 @@ def main(argv=None):
             notes.append("ours hits the step cap")
         if notes:
             print(f"N={r['n']}: {', '.join(notes)}")
+    rec.table("circle", rows)
     target = next((r for r in rows if r["n"] == 250), None)
     if target is not None and target["ratio"] is not None:
         met = (
@@ -331,11 +348,14 @@ def main(argv=None):
             and target["ours_arrived"] == 1.0
             and target["ours_clr"] >= -CLEARANCE_TOL
         )
-        print(
+        line = (
             f"target N=250 <= 2x pyrvo: {'met' if met else 'not met'} "
             f"(ratio {target['ratio']:.2f}, all arrived {target['ours_arrived'] == 1.0}, "
             f"min clearance {target['ours_clr']:.2g})"
         )
+        print(line)
+        rec.target(line, met)
+    rec.save()
 
 
 def _fmt(x, spec):

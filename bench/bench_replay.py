@@ -27,6 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results
+
 import swarmcov
 from swarmcov.config import apply_overrides
 from swarmcov.replay import write_replay
@@ -64,6 +66,7 @@ def main() -> int:
     p.add_argument("--run-dir", help="an existing run directory (default: run the mission)")
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args()
+    rec = Results("bench_replay")
     if not CHROMIUM.exists():
         print(f"{CHROMIUM} not found: apt-get install chromium", file=sys.stderr)
         return 2
@@ -100,11 +103,25 @@ def main() -> int:
     print(f"{'build the page (s)':26s} {build_s:9.3f} {'':>9s}  -")
     print(f"{'browser launch to exit (s)':26s} {wall:9.3f} {'':>9s}  -")
     met = all(ok for *_, ok in rows)
-    print(
+    line = (
         f"target (scenario2, 16 robots, 100 iterations: <= {TARGET_MB:.0f} MB, first render "
         f"<= {TARGET_S:.0f} s): {'met' if met else 'not met'} "
         f"({size_mb:.1f} MB, {render:.2f} s)"
     )
+    print(line)
+    rec.table(
+        "measures", [{"measure": n, "value": v, "target": t, "met": ok} for n, v, t, ok in rows]
+    )
+    rec.value("run", label)
+    rec.value("frames", info.frames)
+    rec.value("steps", info.steps)
+    rec.value("stride", info.stride)
+    rec.value("size_bytes", info.size)
+    rec.value("render_s", [r for r, _ in runs])
+    rec.value("browser_wall_s", [w for _, w in runs])
+    rec.value("build_s", build_s)
+    rec.target(line, met)
+    rec.save()
     return 0 if met else 1
 
 

@@ -17,6 +17,8 @@ import subprocess
 import sys
 import time
 
+from _results import Results
+
 CHILD = r"""
 import json, resource, sys, time
 from threadpoolctl import threadpool_limits
@@ -80,10 +82,13 @@ def main() -> int:
     p.add_argument("--big", action="store_true", help="also 1,024 robots on a 4 x 4 domain")
     p.add_argument("--timeout", type=float, default=3600.0)
     args = p.parse_args()
+    rec = Results("bench_swarm-big" if args.big else "bench_swarm")
     it = f"iterations={args.iterations}"
-    rows = [case("swarm256 (2x2, 100x100 cells)", "swarm256", [it], args.timeout)]
+    labels = ["swarm256 (2x2, 100x100 cells)"]
+    rows = [case(labels[0], "swarm256", [it], args.timeout)]
     if args.big:
-        rows.append(case("1024 robots (4x4, 200x200 cells)", "swarm256", [it, *BIG], args.timeout))
+        labels.append("1024 robots (4x4, 200x200 cells)")
+        rows.append(case(labels[1], "swarm256", [it, *BIG], args.timeout))
     print(
         f"{'case':48s} {'iters':>5s} {'wall_s':>8s} {'mission_s':>9s} {'RSS_GiB':>7s} "
         f"{'coll':>4s} {'min_rr':>9s} {'min_ro':>9s}  stages (s)"
@@ -105,10 +110,15 @@ def main() -> int:
         and first["peak_rss_gib"] < 4
         and first["collisions"] == 0
     )
-    print(
+    line = (
         "target 5 (swarm256, 100 iterations: < 15 min, < 4 GiB, 0 collisions): "
         f"{'met' if ok else 'not met'}"
     )
+    print(line)
+    rec.table("cases", [r for r in rows if r is not None])
+    rec.value("failed", [label for label, r in zip(labels, rows, strict=True) if r is None])
+    rec.target(line, ok)
+    rec.save()
     return 0 if ok else 1
 
 

@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import Results
+
 # Dask's nanny starts workers with one BLAS/OpenMP thread; the plain baseline runs the same way.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -99,6 +101,7 @@ def main() -> None:
     p.add_argument("--robots", type=int, default=6)
     p.add_argument("--repeat", type=int, default=2)
     args = p.parse_args()
+    rec = Results("bench_sweep", packages=("dask", "distributed"))
 
     from swarmcov.experiments.sweep import parse_sweep
 
@@ -116,11 +119,12 @@ def main() -> None:
         f"({os.cpu_count()} cores)"
     )
     print(f"{'':18s} {'total s':>9s} {'s/run':>8s} {'runs/s':>8s} {'vs plain':>9s} {'start s':>8s}")
-    for name, total, start in (
+    timings = (
         ("plain run()", t_plain, None),
         ("sweep, 1 worker", t1, s1),
         ("sweep, 2 workers", t2, s2),
-    ):
+    )
+    for name, total, start in timings:
         start_txt = f"{start:8.2f}" if start is not None else f"{'-':>8s}"
         print(
             f"{name:18s} {total:9.2f} {total / n:8.3f} {n / total:8.2f} "
@@ -128,6 +132,20 @@ def main() -> None:
         )
     print(f"speed-up 2 workers / 1 worker: {t1 / t2:.2f}x")
     print(f"sweep overhead per run (1 worker - plain): {(t1 - t_plain) / n * 1000:.0f} ms")
+    rec.table(
+        "throughput",
+        [
+            {"case": name, "total_s": total, "s_per_run": total / n, "runs_per_s": n / total,
+             "vs_plain": t_plain / total, "startup_s": start}
+            for name, total, start in timings
+        ],
+    )  # fmt: skip
+    rec.value("runs", n)
+    rec.value("robots", args.robots)
+    rec.value("iterations", args.iterations)
+    rec.value("speedup_2_vs_1", t1 / t2)
+    rec.value("overhead_per_run_s", (t1 - t_plain) / n)
+    rec.save()
 
 
 if __name__ == "__main__":

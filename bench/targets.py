@@ -16,18 +16,24 @@ when every one of its lines is):
     python bench/targets.py            # about 3 minutes here
     python bench/targets.py --show     # also print every benchmark's full output
 
-Exit status 0 when every target line says "met".
+Exit status 0 when every target line says "met". The table, with each benchmark's own saved
+output (``bench/_results.py``), goes to ``bench/results/targets.json``; the benchmarks' runs
+here (some shortened) do not replace their own files in ``bench/results/``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+from _results import ENV, Results
 
 HERE = Path(__file__).resolve().parent
 
@@ -47,18 +53,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--show", action="store_true", help="print each benchmark's output")
     args = parser.parse_args(argv)
+    rec = Results("targets")
+    saved = tempfile.TemporaryDirectory()
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     rows = []
     for name, cmd in BENCHES:
         t0 = time.perf_counter()
+        before = set(Path(saved.name).iterdir())
         out = subprocess.run(
             [sys.executable, str(HERE / cmd[0]), *cmd[1:]],
             capture_output=True,
             text=True,
-            env=env,
+            env=dict(env, **{ENV: saved.name}),
             check=False,
         )
         wall = time.perf_counter() - t0
+        outputs = sorted(set(Path(saved.name).iterdir()) - before)
         if args.show:
             print(out.stdout, end="", flush=True)
         lines = [m.group(0).lstrip("# ") for m in _TARGET.finditer(out.stdout)]
@@ -71,7 +81,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         rows.append((name, met, wall, line))
         print(f"{name:<14} {'met' if met else 'NOT MET':<8} {wall:6.0f} s  {line}", flush=True)
+        rec.value(name, [json.loads(p.read_text(encoding="utf-8")) for p in outputs])
     print(f"# {sum(m for _, m, _, _ in rows)} of {len(rows)} targets met")
+    keys = ("benchmark", "met", "wall_s", "line")
+    rec.table("targets", [dict(zip(keys, r, strict=True)) for r in rows])
+    saved.cleanup()
+    rec.save()
     return 0 if all(m for _, m, _, _ in rows) else 1
 
 
