@@ -518,6 +518,85 @@ ROWS = [
 ]  # fmt: skip
 
 
+# ------------------------------------------- issue 22: items 11, 13, 14, 15, 16 and 18
+def _report_dir(ctx: Ctx, *, benchmark: bool = False) -> None:
+    """A sweep directory {tmp}/out with a results table of two finished runs (not run)."""
+    from swarmcov.experiments.sweep import load_sweep
+    from swarmcov.experiments.sweep.runner import RunRecord, results_frame, write_results
+
+    (ctx.tmp / "sweep.toml").write_text(SWEEP)
+    sweep = load_sweep(ctx.tmp / "sweep.toml")
+    records = [RunRecord(spec) for spec in sweep.runs()]
+    for k, r in enumerate(records):
+        r.status, r.summary = "ok", {"seed": r.spec.seed, "mission_time_s": float(k)}
+    out = ctx.tmp / "out"
+    out.mkdir()
+    (out / "sweep.json").write_text(json.dumps(sweep.manifest()))
+    write_results(results_frame(records, sweep.swept_keys), out)
+    if benchmark:
+        (out / "benchmark.json").write_text("{}")
+
+
+def _report_damaged(name: str, data: bytes | None = None, keep: int = 0, **kw: Any):
+    def setup(ctx: Ctx) -> None:
+        _report_dir(ctx, **kw)
+        path = ctx.tmp / "out" / name
+        path.write_bytes(path.read_bytes()[:keep] if data is None else data)
+
+    return setup
+
+
+def _sweep_damaged_tables(ctx: Ctx) -> None:
+    runs = _swept(ctx)
+    out = runs[0].parent.parent
+    (out / "results.parquet").write_bytes((out / "results.parquet").read_bytes()[:200])
+    (out / "sweep.json").write_bytes(b"\xff\xfe{")
+
+
+def _resuming_repairs(ctx: Ctx) -> None:
+    """What the message says: the same sweep command again, then the report reads."""
+    status = main([a.format(tmp=ctx.tmp, scheduler=ctx.scheduler) for a in SWEEP_ARGV])
+    assert status == 0
+    assert main(["report", str(ctx.tmp / "out"), "--no-plot"]) == 0
+
+
+def _repairs(what: str, command: str = "sweep") -> str:
+    return (
+        rf"^swarmcov: error: report: \S+/out/{what}.*; run the same swarmcov {command} command "
+        r"with --out \S+/out again to resume, which rewrites it$"
+    )
+
+
+ROWS += [
+    # 11. swarmcov report on a damaged table or manifest
+    Row("report-parquet-truncated", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"results\.parquet: not a readable Parquet table, truncated or damaged \(.+\)"),
+        _report_damaged("results.parquet", keep=300), out_left=True),
+    Row("report-parquet-garbage", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"results\.parquet: not a readable Parquet table"),
+        _report_damaged("results.parquet", b"PAR1" + bytes(range(256)) * 4 + b"PAR1"),
+        out_left=True),
+    Row("report-parquet-empty", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"results\.parquet: not a readable Parquet table"),
+        _report_damaged("results.parquet", b""), out_left=True),
+    Row("report-parquet-of-benchmark", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"results\.parquet: not a readable Parquet table", "benchmark"),
+        _report_damaged("results.parquet", keep=100, benchmark=True), out_left=True),
+    Row("report-sweep-json-truncated", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"sweep\.json: malformed JSON, truncated or damaged \(.+\)"),
+        _report_damaged("sweep.json", keep=30), out_left=True),
+    Row("report-sweep-json-not-utf8", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"sweep\.json: not UTF-8 text, truncated or damaged"),
+        _report_damaged("sweep.json", b'{"swept_keys": ["\xff\xfe"]}'), out_left=True),
+    Row("report-sweep-json-not-a-manifest", "r3.11", ("report", "{tmp}/out"), 2,
+        _repairs(r"sweep\.json: not a sweep manifest \(swept_keys must be a list of names\)"),
+        _report_damaged("sweep.json", b"[1, 2]"), out_left=True),
+    Row("report-then-resume-repairs", "r3.11", ("report", "{tmp}/out", "--no-plot"), 2,
+        _repairs(r"sweep\.json: not UTF-8 text"), _sweep_damaged_tables, _resuming_repairs,
+        out_left=True, needs=("cluster",)),
+]  # fmt: skip
+
+
 # ----------------------------------------------------------------------------- running
 @pytest.fixture(scope="module")
 def scheduler():

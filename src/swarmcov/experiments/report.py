@@ -24,20 +24,58 @@ __all__ = ["group_stats", "load_results", "make_report", "plot_report", "format_
 STAT_COLUMNS = ("n", "failed", "mean", "std", "ci95_low", "ci95_high")
 
 
-def load_results(directory: str | os.PathLike[str]):  # -> (pd.DataFrame, list[str])
-    """The results table of a sweep directory and its swept keys (from ``sweep.json``)."""
-    import pandas as pd
+def _damaged(path: Path, what: str) -> ConfigError:
+    """A damaged table or manifest of a sweep (or benchmark) directory: running the command
+    that made it again with the same ``--out`` rewrites both from the run directories."""
+    command = "benchmark" if (path.parent / "benchmark.json").is_file() else "sweep"
+    return ConfigError(
+        f"report: {path}: {what}; run the same swarmcov {command} command with --out "
+        f"{path.parent} again to resume, which rewrites it"
+    )
 
+
+def _read_frame(table: Path):  # -> pd.DataFrame
+    import pandas as pd
+    import pyarrow as pa
+
+    try:
+        frame = pd.read_parquet(table)
+    except (ValueError, pa.ArrowException) as exc:  # an unreadable file's OSError propagates
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        what = f"not a readable Parquet table, truncated or damaged ({reason})"
+        raise _damaged(table, what) from None
+    missing = [c for c in ("run_id", "status") if c not in frame.columns]
+    if missing:
+        raise _damaged(table, f"not a results table (no column {', '.join(missing)})")
+    return frame
+
+
+def _swept_keys(manifest: Path) -> list[str]:
+    try:
+        data = json.loads(manifest.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise _damaged(manifest, "not UTF-8 text, truncated or damaged") from None
+    except ValueError as exc:
+        raise _damaged(manifest, f"malformed JSON, truncated or damaged ({exc})") from None
+    keys = data.get("swept_keys", []) if isinstance(data, dict) else None
+    if not isinstance(keys, list) or not all(isinstance(k, str) for k in keys):
+        raise _damaged(manifest, "not a sweep manifest (swept_keys must be a list of names)")
+    return keys
+
+
+def load_results(directory: str | os.PathLike[str]):  # -> (pd.DataFrame, list[str])
+    """The results table of a sweep directory and its swept keys (from ``sweep.json``).
+
+    A ``results.parquet`` or ``sweep.json`` that cannot be read (truncated, overwritten,
+    not UTF-8) is a :class:`ConfigError` naming the file; resuming the sweep (or benchmark)
+    into the same directory rewrites both."""
     d = Path(directory)
     table = d / "results.parquet"
     if not table.is_file():
         raise ConfigError(f"report: {table} does not exist; run swarmcov sweep into {d} first")
-    frame = pd.read_parquet(table)
-    swept: list[str] = []
     manifest = d / "sweep.json"
-    if manifest.is_file():
-        swept = list(json.loads(manifest.read_text(encoding="utf-8")).get("swept_keys", []))
-    return frame, swept
+    swept = _swept_keys(manifest) if manifest.is_file() else []
+    return _read_frame(table), swept
 
 
 def _resolve_column(frame, key: str) -> str:
