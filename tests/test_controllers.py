@@ -221,6 +221,57 @@ def test_todescato_is_prabowo2019_with_the_squared_probability() -> None:
         np.testing.assert_array_equal(a.goals, b.goals)
 
 
+def test_todescato_partitions_around_the_current_positions_not_the_observations_cells() -> None:
+    # the mission's cells from the second iteration on are those of the previous centroids;
+    # Todescato et al.'s code (VoronoiMode = 'Positions') partitions around the positions
+    world = _open_world()
+    p = _random_positions(7, 8)
+    variance = np.random.default_rng(1).uniform(0.0, 1.0, world.shape)
+    around = _observation(world, p, variance=variance)
+    elsewhere = _observation(world, _random_positions(8, 8), variance=variance)
+    o = dataclasses.replace(
+        around,
+        iteration=2,
+        labels=elsewhere.labels,
+        centroids=elsewhere.centroids,
+        raw_centroids=elsewhere.raw_centroids,
+    )
+    differs = False
+    for seed in range(10):
+        a = Todescato2017().decide(o, np.random.default_rng(seed))
+        b = Prabowo2019("squared").decide(around, np.random.default_rng(seed))
+        np.testing.assert_array_equal(a.explore, b.explore)
+        np.testing.assert_array_equal(a.goals, b.goals)
+        c = Prabowo2019("squared").decide(o, np.random.default_rng(seed))
+        differs |= not np.array_equal(a.goals, c.goals)
+    assert differs  # the observation's cells would have given other goals
+    # told that the observation's cells are the positions', it reads them as they are
+    told = Todescato2017(observation_cells=True).decide(o, np.random.default_rng(0))
+    np.testing.assert_array_equal(
+        told.goals, Prabowo2019("squared").decide(o, np.random.default_rng(0)).goals
+    )
+
+
+def test_todescato_in_a_mission_partitioning_positions_is_prabowo2019_squared() -> None:
+    base = [
+        "strategy=replan",
+        "iterations=4",
+        "robots=5",
+        "partition.generators=positions",
+    ]
+    results = [
+        Mission(
+            swarmcov.apply_overrides(swarmcov.load_scenario("scenario2"), base + keys), seed=2
+        ).run()
+        for keys in (
+            ["controller.name=todescato2017"],
+            ["controller.name=prabowo2019", "controller.probability=squared"],
+        )
+    ]
+    np.testing.assert_array_equal(results[0].goals, results[1].goals)
+    np.testing.assert_array_equal(results[0].positions, results[1].positions)
+
+
 # ------------------------------------------------------------------------------------ ucb
 def test_ucb_with_beta_zero_is_lloyd() -> None:
     world = _open_world()

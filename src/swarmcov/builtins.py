@@ -112,9 +112,12 @@ def _baseline(cls_name: str, name: str):
 
 
 def _todescato2017(config: Any, world: Any, planner: Any) -> Any:
+    """Todescato et al.'s rule on the cells of the robots' current positions, made by the
+    mission's partition rules (``partition.cells``, ``partition.distance``)."""
     from .controllers import Todescato2017
 
-    return Todescato2017()
+    cells = _voronoi(config, world, planner)
+    return Todescato2017(cells, observation_cells=config.partition.generators == "positions")
 
 
 def _replan(config: Any) -> Any:
