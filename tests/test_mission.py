@@ -196,3 +196,122 @@ def test_cut_off_pocket_does_not_block_the_threshold():
     assert result.summary()["reached_variance_threshold"] is True
     assert result.metrics["max_variance"][-1] < 0.5
     assert result.posterior_variance.ravel()[pocket] > 0.5
+
+
+# ------------------------------------------------------------------ an interrupted step
+STEP_STAGES = {
+    # stage: (object of the mission, method, the call of iteration 2 that raises)
+    "sensing": ("sensor", "measure", 1),
+    "estimator-add": ("estimator", "add", 1),
+    "estimator-read": ("estimator", "grid_mean_variance", 1),
+    "partition": ("partition", "split", 1),
+    "controller": ("controller", "decide", 1),
+    "planning": ("planner", "plan_many", 1),
+    "navigation": ("navigator", "step", 7),
+    "sensing-along": ("sensor", "measure", 3),
+    "metrics-row": ("recorder", "row", 1),
+}
+
+
+def _interrupt(mission, owner, method, nth, after=False):
+    """``KeyboardInterrupt`` at the ``nth`` call of ``mission.owner.method`` in iteration 2
+    (just before the real call, or just after it returned), once."""
+    target = getattr(mission, owner)
+    real = getattr(target, method)
+    calls = {"n": 0, "raised": False}
+
+    def fake(*args, **kwargs):
+        if mission._state.iteration == 1 and not calls["raised"]:
+            calls["n"] += 1
+            if calls["n"] == nth:
+                calls["raised"] = True
+                if not after:
+                    raise KeyboardInterrupt
+                real(*args, **kwargs)
+                raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    setattr(target, method, fake)
+    return calls
+
+
+def _stepped(config, seed=2, *, interrupt=None, retries=1):
+    mission = swarmcov.Mission(config, seed=seed)
+    calls = _interrupt(mission, *interrupt) if interrupt else None
+    while not mission.done:
+        try:
+            mission.step()
+        except KeyboardInterrupt:
+            retries -= 1
+            assert retries >= 0, "interrupted more than once"
+    if calls is not None:
+        assert calls["raised"], "the interruption never happened"
+    return mission
+
+
+STEP_CONFIG = ["sensing.every_steps=5", "iterations=3", "navigation.timeout=2.0"]
+_PLAIN = {}
+
+
+def _plain():
+    """The uninterrupted run's files and its generator's state at the end (made once)."""
+    if not _PLAIN:
+        mission = _stepped(apply_overrides(load_scenario("scenario1"), STEP_CONFIG))
+        _PLAIN["files"] = _files_without_clock(mission.result())
+        _PLAIN["rng"] = mission.rng.bit_generator.state
+    return _PLAIN
+
+
+@pytest.mark.parametrize("stage", list(STEP_STAGES))
+def test_an_interrupted_step_is_rolled_back(stage):
+    """A ``KeyboardInterrupt`` in any stage of iteration 2, then more steps: the same bytes as a
+    run that was never interrupted (not iteration 2's measurements twice), and the generator
+    where the uninterrupted run left it."""
+    config = apply_overrides(load_scenario("scenario1"), STEP_CONFIG)
+    owner, method, nth = STEP_STAGES[stage]
+    after = stage in ("sensing", "estimator-add")  # what it did is there, then Ctrl-C
+    mission = _stepped(config, interrupt=(owner, method, nth, after))
+    again = mission.result()
+    a, b = _plain()["files"], _files_without_clock(again)
+    assert a[0].keys() == b[0].keys()
+    for name in a[0]:
+        assert a[0][name] == b[0][name], name
+    assert a[1] == b[1] and a[2] == b[2]
+    assert np.array_equal(np.unique(again.measurements[:, 0]), [1, 2, 3])
+    assert mission.rng.bit_generator.state == _plain()["rng"]
+
+
+@pytest.mark.parametrize("method", ["exact", "cells", "auto", "grid"])
+def test_a_rolled_back_estimator_gives_the_same_bytes(method):
+    """Every estimator, rebuilt by replaying its calls after an interrupted controller,
+    gives the posterior of the uninterrupted run bit for bit."""
+    config = apply_overrides(
+        load_scenario("scenario1"), [*STEP_CONFIG, f"estimation.method={method}"]
+    )
+    plain = _stepped(config).result()
+    again = _stepped(config, interrupt=("controller", "decide", 1)).result()
+    assert plain.posterior_variance.tobytes() == again.posterior_variance.tobytes()
+    assert plain.posterior_mean.tobytes() == again.posterior_mean.tobytes()
+    assert plain.measurements.tobytes() == again.measurements.tobytes()
+    assert plain.positions.tobytes() == again.positions.tobytes()
+
+
+def test_a_failed_roll_back_breaks_the_mission():
+    """Interrupted again while it rolls back, the mission refuses every later call."""
+    config = apply_overrides(load_scenario("scenario1"), STEP_CONFIG)
+    mission = swarmcov.Mission(config, seed=2)
+    mission.step()
+    _interrupt(mission, "controller", "decide", 1)
+
+    def interrupted_again():
+        raise KeyboardInterrupt
+
+    mission._new_estimator = interrupted_again
+    with pytest.raises(KeyboardInterrupt):
+        mission.step()
+    for call in (mission.step, mission.run, mission.result, lambda: mission.state):
+        with pytest.raises(
+            RuntimeError,
+            match="iteration 2 was interrupted and could not be rolled back; build a new Mission",
+        ):
+            call()

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -39,8 +39,10 @@ from ..estimation import resolve_method
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes
 from ..record import METRIC_COLUMNS, Result, provenance
+from ..seeds import check_seed
 from ..sensing import Measurements
 from ..world import World, check_positions, pack_positions
+from ..world.precision import check_precision
 from .recorder import STALL_FRACTION, STALL_WINDOW, Recorder
 from .state import MissionState, readonly
 from .strategies import STRATEGY_NUMBERS
@@ -107,9 +109,7 @@ class Space:
 
 
 def _check_seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}")
-    return int(seed)
+    return check_seed(seed, "seed")
 
 
 def _strategy_name(strategy: int | str) -> str:
@@ -147,6 +147,7 @@ class Mission:
         c = self.config
         self.rng = np.random.default_rng(self.seed)
         self.world = world = build_world(c)
+        check_precision(c, world.domain)  # coordinates fine enough for the clearances
         positions = start_positions(c, world)
         n = len(positions)
 
@@ -164,8 +165,18 @@ class Mission:
             "controller", c.controller.name, "controller.name", world, self.planner
         )
         method = resolve_method(c)  # "exact" becomes "auto" where its memory would grow too far
-        self.estimator = make("estimator", method, "estimation.method", world)
-        self.estimator.attach_grid(world.centres)
+
+        def new_estimator() -> Any:
+            estimator = make("estimator", method, "estimation.method", world)
+            estimator.attach_grid(world.centres)
+            return estimator
+
+        self._new_estimator = new_estimator
+        self.estimator = new_estimator()
+        # the estimator's calls in order, for a step's roll-back: (first, end) rows of the
+        # recorder's measurements added, None a read of the posterior
+        self._estimator_calls: list[tuple[int, int] | None] = []
+        self._broken: str | None = None
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
         strategy = _strategy_name(c.mission.strategy)
         self.strategy = registry.get("strategy", strategy, key="mission.strategy").factory(c)
@@ -206,7 +217,12 @@ class Mission:
     @property
     def state(self) -> MissionState:
         """A read-only view of the current state (see :class:`MissionState`)."""
+        self._check_usable()
         return self._state.view()
+
+    def _check_usable(self) -> None:
+        if self._broken is not None:
+            raise RuntimeError(self._broken)
 
     @property
     def done(self) -> bool:
@@ -225,9 +241,95 @@ class Mission:
 
     # ------------------------------------------------------------------ one iteration
     def step(self) -> dict[str, Any]:
-        """Run one iteration of Algorithm 1 and return its metrics row."""
+        """Run one iteration of Algorithm 1 and return its metrics row.
+
+        A step is all or nothing: when it raises (a stage's error, a ``KeyboardInterrupt``),
+        the mission is rolled back to where it was before the step (the state, the random
+        generator, the recorder, the estimator, and the attributes of the stages), so that
+        stepping again gives the bytes of a run that was never interrupted. The estimator, once
+        the step has reached it, is rebuilt by replaying its calls (as long as the estimation
+        so far took). If the roll-back itself is interrupted, the mission is broken: every
+        later ``step``, ``run``, ``result`` and ``state`` raises ``RuntimeError``.
+        """
+        self._check_usable()
         if self.done:
             raise RuntimeError("mission: already done; build a new Mission to run again")
+        saved = self._checkpoint()
+        try:
+            return self._step()
+        except BaseException:
+            it = saved["state"].iteration + 1
+            self._broken = (
+                f"mission: iteration {it} was interrupted and could not be rolled back; "
+                "build a new Mission"
+            )
+            self._roll_back(saved)
+            self._broken = None
+            raise
+
+    def _stages(self) -> tuple[Any, ...]:
+        return (
+            self.field,
+            self.sensor,
+            self.planner,
+            self.partition,
+            self.controller,
+            self.navigator,
+            self.strategy,
+        )
+
+    def _checkpoint(self) -> dict[str, Any]:
+        """What :meth:`_roll_back` restores; nothing large is copied."""
+        return {
+            "state": replace(self._state),
+            "rng": self.rng.bit_generator.state,
+            "recorder": self.recorder.checkpoint(),
+            "estimator_calls": len(self._estimator_calls),
+            "flags": (self._below_threshold, self._posterior_stale, self._along),
+            "stages": [
+                dict(vars(stage)) if hasattr(stage, "__dict__") else None
+                for stage in self._stages()
+            ],
+        }
+
+    def _roll_back(self, saved: dict[str, Any]) -> None:
+        for f in fields(self._state):
+            setattr(self._state, f.name, getattr(saved["state"], f.name))
+        self.rng.bit_generator.state = saved["rng"]
+        self.recorder.restore(saved["recorder"])
+        self._below_threshold, self._posterior_stale, self._along = saved["flags"]
+        for stage, attributes in zip(self._stages(), saved["stages"], strict=True):
+            if attributes is not None:
+                vars(stage).clear()
+                vars(stage).update(attributes)
+        n = saved["estimator_calls"]
+        if len(self._estimator_calls) > n:  # the step reached the estimator: replay its calls
+            del self._estimator_calls[n:]
+            measurements = self.recorder.measurements
+            with _one_blas_thread():
+                estimator = self._new_estimator()
+                for call in self._estimator_calls:
+                    if call is None:
+                        estimator.grid_mean_variance()
+                    else:
+                        rows = measurements[call[0] : call[1]]
+                        points = np.ascontiguousarray(rows[:, 2:4])
+                        estimator.add(points, np.ascontiguousarray(rows[:, 4]))
+            self.estimator = estimator
+
+    def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
+        """Record measurements and add them to the estimator."""
+        first = len(self.recorder.measurements)
+        self.recorder.measured(it, robots, points, values)
+        self._estimator_calls.append((first, len(self.recorder.measurements)))
+        self.estimator.add(points, values)
+
+    def _posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        self._estimator_calls.append(None)
+        mean, var = self.estimator.grid_mean_variance()
+        return mean, var
+
+    def _step(self) -> dict[str, Any]:
         it = self._state.iteration + 1
         rec = self.recorder
         rec.start_iteration(self._state.positions)
@@ -248,15 +350,14 @@ class Mission:
     def _estimate(self, it: int) -> None:
         s = self._state
         m = self.sensor.measure(s.positions, self.rng)
-        self.recorder.measured(it, m.robots, m.points, m.values)
-        self.estimator.add(m.points, m.values)
+        self._add_measurements(it, m.robots, m.points, m.values)
         self._read_posterior()
         threshold = self.config.mission.var_threshold
         max_var = float(s.variance[self.space.reachable_free].max())
         self._below_threshold = threshold is not None and max_var < threshold
 
     def _read_posterior(self) -> None:
-        mean, var = self.estimator.grid_mean_variance()
+        mean, var = self._posterior()
         self._state.mean = mean.reshape(self.world.shape)
         self._state.variance = var.reshape(self.world.shape)
         self._posterior_stale = False
@@ -330,6 +431,7 @@ class Mission:
         every = self.config.sensing.every_steps
         budget = mc.time_limit_s
         cost_every = self.config.metrics.cost_every_steps
+        origin, local = self._frame()
         for step in range(1, steps + 1):
             targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
@@ -337,8 +439,13 @@ class Mission:
             preferred = np.where(
                 speed > nc.v_max, preferred * (nc.v_max / np.maximum(speed, 1e-300)), preferred
             )
-            s.velocities = self.navigator.step(s.positions, s.velocities, preferred)
-            s.positions = s.positions + s.velocities * nc.dt
+            if origin is None:
+                s.velocities = self.navigator.step(s.positions, s.velocities, preferred)
+                s.positions = s.positions + s.velocities * nc.dt
+            else:  # integrated relative to the navigator's origin, rounded to the world's once
+                s.velocities = self.navigator.step(local, s.velocities, preferred)
+                local = local + s.velocities * nc.dt
+                s.positions = origin + local
             s.steps += 1
             s.time_s = s.steps * nc.dt
             self.recorder.stepped(it, s.positions, s.goals)
@@ -355,6 +462,8 @@ class Mission:
                 break
             if budget is not None and s.time_s >= budget:
                 break  # the time budget ends the mission mid-iteration
+        if origin is not None:
+            self._local = (local, s.positions)
         self.recorder.flush()  # the steps' clearances and stalls
         self.recorder.log(
             goals=s.goals,
@@ -364,6 +473,23 @@ class Mission:
             moved=np.asarray(s.moved),
         )
 
+    def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
+        """The navigator's origin (``None``: it takes world coordinates) and the positions
+        relative to it. A navigator far from 0 works relative to the domain's corner
+        (:class:`~swarmcov.navigation.HRVONavigator`'s ``origin``): the positions are then
+        integrated relative to it, where they keep their precision, and rounded to world
+        coordinates once per step, never fed back (so rounding cannot accumulate into a
+        clearance below the navigator's margin). They carry over from the last iteration
+        unless the world positions have changed since (a step rolled back)."""
+        s = self._state
+        origin = getattr(self.navigator, "origin", None)
+        if origin is None or not np.any(origin):
+            return None, s.positions
+        kept = getattr(self, "_local", None)
+        if kept is not None and kept[1] is s.positions:
+            return origin, kept[0]
+        return origin, s.positions - origin
+
     def _measure_along(self, it: int) -> None:
         """The measurements taken during navigation reach the estimator in one batch."""
         if not self._along:
@@ -371,8 +497,7 @@ class Mission:
         points = np.concatenate([m.points for m in self._along], axis=0)
         values = np.concatenate([m.values for m in self._along])
         robots = np.concatenate([m.robots for m in self._along])
-        self.recorder.measured(it, robots, points, values)
-        self.estimator.add(points, values)
+        self._add_measurements(it, robots, points, values)
         self._posterior_stale = True
 
     # ------------------------------------------------------------------ results
@@ -387,12 +512,13 @@ class Mission:
 
     def result(self) -> Result:
         """The :class:`Result` of the iterations run so far."""
+        self._check_usable()
         rec, s, world = self.recorder, self._state, self.world
         rec.flush()  # (a no-op unless a step was interrupted: its steps count too)
         mean, var = s.mean, s.variance
         if self._posterior_stale:  # measurements taken along the last iteration's trajectories
             with _one_blas_thread():
-                m, v = self.estimator.grid_mean_variance()
+                m, v = self._posterior()
             mean, var = m.reshape(world.shape), v.reshape(world.shape)
         logs = rec.logs
         n = len(s.positions)

@@ -39,7 +39,9 @@ STALL_WINDOW = 20
 #: ... as a net displacement below this fraction of ``v_max * dt`` per step, ...
 STALL_FRACTION = 0.02
 #: ... of a robot not at its goal whose nearest other robot's centre is farther than this many
-#: radii (nobody near it: nothing but obstacles and the boundary can be holding it back).
+#: radii (nobody near it: nothing but obstacles and the boundary can be holding it back), or of
+#: any robot not at its goal while every robot not at its goal is as still (a standstill of
+#: the swarm: nobody moves who could make room, so nothing will change).
 ISOLATION_RADII = 6.0
 
 
@@ -80,6 +82,11 @@ def nearest_distances_of_steps(steps: np.ndarray) -> np.ndarray:
 _PAIRS_PER_BLOCK = 1 << 20
 # The most robots for which it takes all pairs at once.
 _ALL_PAIRS_MAX = 64
+
+
+def _length(d: np.ndarray) -> np.ndarray:
+    """``|d|`` over the last axis (of length 2), as ``sqrt(dx * dx + dy * dy)``."""
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
 
 
 def min_pair_distance(positions: np.ndarray) -> float:
@@ -191,6 +198,46 @@ class Recorder:
         self.collision_steps = 0
         self.stage_time = dict.fromkeys(TIMED_STAGES, 0.0)
 
+    def checkpoint(self) -> dict[str, Any]:
+        """What :meth:`restore` needs to undo everything recorded after this call: the lengths
+        of the appended records and the values of the running statistics (cheap: nothing
+        recorded is copied)."""
+        return {
+            "lists": {
+                name: len(getattr(self, name))
+                for name in ("positions", "step_iteration", "rows", "route_rows", "cost_rows")
+            },
+            "logs": {name: len(items) for name, items in self.logs.items()},
+            "m": self._m,
+            "window": list(self._window),
+            "pending_goals": list(self._pending_goals),
+            "stage_time": dict(self.stage_time),
+            "values": {
+                name: getattr(self, name)
+                for name in (
+                    "stalled_in_iteration",
+                    "stalled_steps",
+                    "min_robot",
+                    "min_obstacle",
+                    "collision_steps",
+                )
+            },
+        }
+
+    def restore(self, checkpoint: dict[str, Any]) -> None:
+        """Back to the records of :meth:`checkpoint` (arrays are never changed in place once
+        recorded, so cutting the lists back is enough)."""
+        for name, n in checkpoint["lists"].items():
+            del getattr(self, name)[n:]
+        for name, n in checkpoint["logs"].items():
+            del self.logs[name][n:]
+        self._m = checkpoint["m"]
+        self._window = list(checkpoint["window"])
+        self._pending_goals = list(checkpoint["pending_goals"])
+        self.stage_time = dict(checkpoint["stage_time"])
+        for name, value in checkpoint["values"].items():
+            setattr(self, name, value)
+
     @contextlib.contextmanager
     def timed(self, stage: str) -> Iterator[None]:
         """Add the wall time of the block to ``stage``'s time of the current iteration."""
@@ -236,9 +283,10 @@ class Recorder:
 
     def flush(self) -> None:
         """The clearances and stalled robots of the steps recorded since the last flush, in
-        their order: the stalled ones are not at their goal, have nobody near and moved less
-        than :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last
-        :data:`STALL_WINDOW` steps of the iteration. The least obstacle clearance of each of these
+        their order: the stalled ones are not at their goal, moved less than
+        :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last :data:`STALL_WINDOW`
+        steps of the iteration and have nobody near, or are in a standstill of the swarm (every
+        robot not at its goal moved as little). The least obstacle clearance of each of these
         steps comes from one call and their robot distances from one pass over all pairs (per
         step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
         than in search); each value is the one a query of its step alone gives."""
@@ -259,13 +307,13 @@ class Recorder:
             k = judged - first
             moved = seq[judged] - seq[judged - STALL_WINDOW]
             to_goal = steps[k] - goals[k]
-            stalled = (
-                (np.sqrt(moved[..., 0] * moved[..., 0] + moved[..., 1] * moved[..., 1])
-                 < self._stall_distance)
-                & (np.sqrt(to_goal[..., 0] * to_goal[..., 0] + to_goal[..., 1] * to_goal[..., 1])
-                   >= self._arrival)
-                & (near[k] > ISOLATION_RADII * self.radius)
-            )  # fmt: skip
+            still = _length(moved) < self._stall_distance
+            short = _length(to_goal) >= self._arrival
+            # held back by obstacles alone (nobody near), or a standstill of the whole swarm:
+            # every robot short of its goal is still (nobody moves who could make room)
+            frozen = ~np.any(short & ~still, axis=1)
+            alone = near[k] > ISOLATION_RADII * self.radius
+            stalled = still & short & (alone | frozen[:, None])
             count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count
