@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import NoReturn
 
-__all__ = ["Parser", "output_path"]
+__all__ = ["Parser", "output_path", "seed"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -23,3 +23,16 @@ def output_path(value: str) -> str:
     if not value.strip():
         raise argparse.ArgumentTypeError("must not be empty")
     return value
+
+
+def seed(value: str) -> int:
+    """``--seed``: an integer in swarmcov's one range of seeds (:mod:`swarmcov.seeds`)."""
+    from ..seeds import SEED_RANGE, is_seed
+
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be {SEED_RANGE}, got {value!r}") from None
+    if not is_seed(number):
+        raise argparse.ArgumentTypeError(f"must be {SEED_RANGE}, got {value}")
+    return number

@@ -45,6 +45,7 @@ from typing import Any
 from ...config import Config, canonical_key
 from ...errors import ConfigError
 from ...scenarios import list_scenarios, load_scenario
+from ...seeds import SEED_RANGE, is_seed
 from ..sweep.spec import RunSpec, Sweep, run_id
 from .worlds import UNPLACED, RandomWorldSpec, draw, parse_random, world_config, write_worlds
 
@@ -273,12 +274,15 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
             raise ConfigError(f"{where}: a count must be >= 1, got {value}")
         return tuple(range(value))
     if isinstance(value, list) and value:
-        if any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in value):
-            raise ConfigError(f"{where}: seeds must be integers >= 0, got {value!r}")
+        bad = [s for s in value if not is_seed(s)]
+        if bad:
+            raise ConfigError(f"{where}: each seed must be {SEED_RANGE}, got {bad[0]!r}")
         if len(set(value)) != len(value):
             raise ConfigError(f"{where}: a seed is listed twice in {value!r}")
         return tuple(value)
-    raise ConfigError(f"{where}: must be a count >= 1 or a list of integers >= 0, got {value!r}")
+    raise ConfigError(
+        f"{where}: must be a count >= 1 or a list of seeds ({SEED_RANGE}), got {value!r}"
+    )
 
 
 def _marks(value: Any, where: str) -> tuple[float, ...]:
