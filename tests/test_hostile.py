@@ -567,6 +567,38 @@ def _repairs(what: str, command: str = "sweep") -> str:
     )
 
 
+def _no_sweep(ctx: Ctx) -> None:
+    """The input must be refused before any run: a sweep (or a benchmark's) that starts fails."""
+    import swarmcov.experiments.benchmark.runner
+    import swarmcov.experiments.sweep.runner
+
+    def ran(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the runs started before the input was checked")
+
+    ctx.monkeypatch.setattr(swarmcov.experiments.sweep.runner, "_run_in", ran)
+    ctx.monkeypatch.setattr(swarmcov.experiments.benchmark.runner, "run_sweep", ran)
+
+
+_SEED_RANGE = r"must be an integer in 0 \.\. 2\*\*63 - 1 \(9223372036854775807\)"
+_BENCH_SEEDS = """marks = [1.0]
+seeds = [0, {seed}]
+[[worlds]]
+label = "s1"
+scenario = "scenario1"
+[[controllers]]
+name = "lloyd"
+"""
+_BENCH_WORLD_SEEDS = """marks = [1.0]
+seeds = 1
+[[worlds]]
+label = "drawn"
+random = {{ features = 2, robots = 2, size = 16 }}
+seeds = [{seed}]
+[[controllers]]
+name = "lloyd"
+"""
+
+
 ROWS += [
     # 11. swarmcov report on a damaged table or manifest
     Row("report-parquet-truncated", "r3.11", ("report", "{tmp}/out"), 2,
@@ -594,6 +626,32 @@ ROWS += [
     Row("report-then-resume-repairs", "r3.11", ("report", "{tmp}/out", "--no-plot"), 2,
         _repairs(r"sweep\.json: not UTF-8 text"), _sweep_damaged_tables, _resuming_repairs,
         out_left=True, needs=("cluster",)),
+]  # fmt: skip
+
+ROWS += [
+    # 15. seeds: one range, 0 .. 2**63 - 1, everywhere
+    Row("run-seed-2-70", "r3.15", ("run", *FAST, "--seed", str(2**70), "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --seed: {_SEED_RANGE}, got {2**70}$", _no_mission),
+    Row("run-seed-2-63", "r3.15", ("run", *FAST, "--seed", str(2**63), "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --seed: {_SEED_RANGE}, got {2**63}$", _no_mission),
+    Row("run-seed-negative", "r3.15", ("run", *FAST, "--seed", "-1", "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --seed: {_SEED_RANGE}, got -1$", _no_mission),
+    Row("sweep-seed-list-2-70", "r3.15",
+        ("sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        rf"^swarmcov: error: \S+sweep\.toml: seeds: each seed {_SEED_RANGE}, got {2**70}$",
+        _all(_no_sweep, _write("sweep.toml", f'scenario = "scenario1"\nseeds = [1, {2**70}]\n'))),
+    Row("benchmark-seed-list-2-64", "r3.15",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        rf"^swarmcov: error: \S+bench\.toml: seeds: each seed {_SEED_RANGE}, got {2**64}$",
+        _all(_no_sweep, _write("bench.toml", _BENCH_SEEDS.format(seed=2**64)))),
+    Row("benchmark-world-seed-2-70", "r3.15",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        rf"^swarmcov: error: \S+bench\.toml: worlds\[0\]\.seeds: each seed {_SEED_RANGE}, "
+        rf"got {2**70}$",
+        _all(_no_sweep, _write("bench.toml", _BENCH_WORLD_SEEDS.format(seed=2**70)))),
+    Row("world-random-seed-2-70", "r3.15",
+        ("world", "random", "--seed", str(2**70), "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --seed: {_SEED_RANGE}, got {2**70}$"),
 ]  # fmt: skip
 
 

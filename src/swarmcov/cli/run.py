@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..config import apply_overrides
 from ..io import check_output_dir
-from .options import output_path
+from .options import output_path, seed
 from .progress import progress_bar
 
 __all__ = ["add_commands"]
@@ -83,7 +83,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     r.add_argument("scenario", nargs="?", default="scenario1", help="preset name or TOML file")
     r.add_argument("--robots", type=int, help="number of robots (robots.count)")
     r.add_argument("--strategy", type=int, choices=(1, 2), help="termination strategy")
-    r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    r.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     r.add_argument("--iterations", type=int, help="N_total (mission.iterations)")
     r.add_argument(
         "--var-threshold", dest="var_threshold", type=float, help="stop when max variance < X"

@@ -7,7 +7,7 @@ import argparse
 
 from ..errors import ConfigError
 from ..io import check_output_dir
-from .options import output_path
+from .options import output_path, seed
 
 __all__ = ["add_commands"]
 
@@ -77,7 +77,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     r.add_argument("--robots", type=_positive, default=32, help="robots (32)")
     r.add_argument("--size", type=_positive, default=1024, help="map cells along a side (1024)")
     r.add_argument("--resolution", type=float, default=1.0, help="map cell side in m (1)")
-    r.add_argument("--seed", type=_nonnegative, default=0, help="random seed (0)")
+    r.add_argument("--seed", type=seed, default=0, help="random seed (0)")
     r.add_argument(
         "--sigma",
         type=float,

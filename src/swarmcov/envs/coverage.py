@@ -25,6 +25,7 @@ from ..errors import ConfigError
 from ..mission import Mission, build_world, start_positions
 from ..partition import coverage_cost
 from ..scenarios import load_scenario
+from ..seeds import check_seed
 from .driver import DecisionDriver, Pause, one_blas_thread
 from .external import EXTERNAL, register_external
 from .features import Downsampler, from_unit, to_unit
@@ -108,6 +109,8 @@ class CoverageEnv(gym.Env):
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:  # before gymnasium seeds its generator with it
+            check_seed(seed, "reset(seed=...)")
         super().reset(seed=seed)
         mission_seed = int(self.np_random.integers(SEED_BOUND)) if seed is None else int(seed)
         with one_blas_thread():

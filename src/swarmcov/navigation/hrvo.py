@@ -15,10 +15,12 @@ One call of :meth:`HRVONavigator.step` does, for all robots at once:
    closer than ``r + c`` gets the half-plane that forbids approaching the segment's nearest
    point. Each domain wall forbids ``v . n_out > max(gap, 0) / dt``
    (``gap`` = distance to the wall minus ``r + c``): the wall is not reached within one step.
-   Optional time horizons truncate the robot and obstacle cones (only collisions within the
-   horizon count; a truncated segment VO is cut by ``1 / tau`` times its capsule's near
-   boundary, two arcs and a face, as in RVO2); by default every future collision counts, as in
-   the paper's eq. (11);
+   Time horizons truncate the robot and obstacle cones (only collisions within the horizon
+   count; a truncated segment VO is cut by ``1 / tau`` times its capsule's near boundary, two
+   arcs and a face, as in RVO2). A mission's navigator has them by default
+   (``navigation.obstacle_horizon_s = 1`` s and a robot horizon of 4 times that,
+   ``navigation.robot_horizon_s``); ``inf`` for both, which is also this class's own default
+   (``None``), counts every future collision, as in the paper's eq. (11);
 3. choice (eq. 18-19): ``v_des`` if free, else the free candidate nearest to it among the
    projections of ``v_des`` on every side, the sides' intersections with the speed circle and
    with each other (the candidate set of the reference HRVO library);

@@ -20,6 +20,7 @@ import numpy as np
 import tomli_w
 
 from ..field.coverage_control import Environment, format_environment, format_positions
+from ..seeds import check_seed
 
 __all__ = [
     "RandomWorld",
@@ -108,6 +109,7 @@ def random_world(
 ) -> RandomWorld:
     """A world of ``features`` circular BNDs and ``robots`` start positions on a
     ``size x size`` CoverageControl map of cells of ``resolution`` m, drawn from ``seed``."""
+    check_seed(seed, "seed")
     if features < 0 or robots < 1 or size < 2:
         raise ValueError("need features >= 0, robots >= 1 and size >= 2")
     if not (0 < sigma[0] <= sigma[1]) or not (peak[0] <= peak[1]):

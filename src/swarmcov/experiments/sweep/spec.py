@@ -33,6 +33,7 @@ from ...config import canonical_key as config_canonical_key
 from ...config.schema import SECTIONS, check_section_key
 from ...errors import ConfigError
 from ...scenarios import list_scenarios, load_scenario
+from ...seeds import SEED_RANGE, is_seed
 
 __all__ = [
     "MAX_RUNS",
@@ -209,7 +210,7 @@ def _check_size(runs: int, where: str) -> None:
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
     if isinstance(value, bool):
         raise ConfigError(
-            f"{where}: must be a count >= 1 or a list of integers >= 0, got {value!r}"
+            f"{where}: must be a count >= 1 or a list of seeds ({SEED_RANGE}), got {value!r}"
         )
     if isinstance(value, int):
         if value < 1:
@@ -218,15 +219,15 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
         return tuple(range(value))
     if isinstance(value, list) and value:
         _check_size(len(value), where)
-        bad = [s for s in value if isinstance(s, bool) or not isinstance(s, int) or s < 0]
+        bad = [s for s in value if not is_seed(s)]
         if bad:
-            raise ConfigError(f"{where}: seeds must be integers >= 0, got {bad[0]!r}")
+            raise ConfigError(f"{where}: each seed must be {SEED_RANGE}, got {bad[0]!r}")
         if len(set(value)) != len(value):
             dup = next(s for s in value if value.count(s) > 1)
             raise ConfigError(f"{where}: seed {dup} is listed twice")
         return tuple(value)
     raise ConfigError(
-        f"{where}: must be a count >= 1 or a non-empty list of integers >= 0, got {value!r}"
+        f"{where}: must be a count >= 1 or a non-empty list of seeds ({SEED_RANGE}), got {value!r}"
     )
 
 
