@@ -104,7 +104,9 @@ def sig(x: float, digits: int = 2) -> str:
     x = _num(x)
     if x == 0 or not math.isfinite(x):
         return f"{x:g}"
-    text = f"{x:.{digits}g}"
+    if abs(x) >= 10**digits:
+        return fixed(x, 0)
+    text = f"{x:.{digits - 1}e}" if abs(x) < 1e-2 else f"{x:#.{digits}g}".rstrip(".")
     if "e" in text:
         mantissa, exp = text.split("e")
         return f"{mantissa}e{int(exp)}"
@@ -164,20 +166,20 @@ def compile_time(src: Sources) -> str:
     )
 
 
-def cc_mission(src: Sources) -> str:
+def _cc_cases(src: Sources, big: bool) -> str:
     rows = []
     for name, how in (
         ("bench_coverage_control", "python bench/bench_coverage_control.py"),
         ("bench_coverage_control-big", "python bench/bench_coverage_control.py --big"),
-    ):
+    )[: 2 if big else 1]:
         d = src.bench(name, how)
         r = _table(d, "case")[0]
         t = d["values"]["targets"]
-        big = " (`--big`)" if name.endswith("-big") else ""
+        flag = " (`--big`)" if name.endswith("-big") else ""
         cells = int(round(math.sqrt(r["cells"])))
         rows.append(
             [
-                f"{r['robots']} robots, {r['size_m']} m, {cells} x {cells} cells{big}",
+                f"{r['robots']} robots, {r['size_m']} m, {cells} x {cells} cells{flag}",
                 f"{seconds(r['wall_s'])} s",
                 f"{seconds(r['cpu_s'])} s",
                 f"{r['peak_rss_gib']:.2f} GiB",
@@ -189,6 +191,16 @@ def cc_mission(src: Sources) -> str:
         )
     header = ["case", "wall", "CPU", "peak RSS", "collisions", "load average", "target"]
     return markdown(header, rows, "---|---:|---:|---:|---:|---|---")
+
+
+def cc_mission(src: Sources) -> str:
+    """The 32-robot case of ``bench_coverage_control.py``."""
+    return _cc_cases(src, big=False)
+
+
+def cc_missions(src: Sources) -> str:
+    """Both cases, the 128-robot one (``--big``) too."""
+    return _cc_cases(src, big=True)
 
 
 def cc_check(src: Sources) -> str:
@@ -348,7 +360,7 @@ def mission(src: Sources) -> str:
                 str(r["robots"]),
                 f"{_num(r['mission_s']):.1f}",
                 f"{_num(r['wall_s']):.2f}",
-                f"{_num(r['rtf']):.0f}",
+                sig(r["rtf"]),
                 str(r["collisions"]),
                 count(r["stalled"]),
             ]
@@ -382,7 +394,7 @@ def mission_horizon(src: Sources) -> str:
         f"iteration ({shares} of the wall time) is now spread over "
         f"{_num(now['mission_s']) / it:.1f} s of mission time instead of "
         f"{_num(paper['mission_s']) / it:.1f} s, so the real-time factor is "
-        f"{_num(now['rtf']):.0f} instead of {_num(paper['rtf']):.0f}"
+        f"{sig(now['rtf'])} instead of {sig(paper['rtf'])}"
     )
 
 
@@ -695,7 +707,8 @@ def cc32_ranking(src: Sources) -> str:
 #: Every region: name -> (builder, what it is built from).
 REGIONS: dict[str, tuple[Callable[[Sources], str], str]] = {
     "compile-time": (compile_time, "bench_compile"),
-    "cc-mission": (cc_mission, "bench_coverage_control, bench_coverage_control-big"),
+    "cc-mission": (cc_mission, "bench_coverage_control"),
+    "cc-missions": (cc_missions, "bench_coverage_control, bench_coverage_control-big"),
     "cc-check": (cc_check, "bench_coverage_control-big"),
     "targets": (targets, "the six target benchmarks' files"),
     "gp": (gp_table, "bench_gp"),
