@@ -221,18 +221,60 @@ def test_run_agrees_with_every_fixture_set(case: str) -> None:
     the rounding and still fails on any change of the method: a changed kernel, seed, decision
     rule or planner moves these numbers by far more than ``1e-9``."""
     config, files = _former_run(case)
-    got = _first_iteration(files)
     for fixture_set in _all_sets():
         _check_config(fixture_set, case, config)
-        want = _first_iteration({p.name: p.read_bytes() for p in (fixture_set / case).iterdir()})
-        assert got.keys() == want.keys()
-        for name in got:
-            what = f"{fixture_set.name}/{case}: {name}"
-            if name in EXACT or name.startswith("summary.") or got[name].dtype.kind in "bUS":
-                assert got[name].shape == want[name].shape, what
-                assert np.array_equal(got[name], want[name]), what
-            else:
-                _close(what, got[name], want[name])
+        _assert_agrees(files, fixture_set / case)
+
+
+def _assert_agrees(files: dict[str, bytes], fixture: Path) -> None:
+    """The first iteration of a run's ``files`` agrees with the ``fixture`` folder's."""
+    got = _first_iteration(files)
+    want = _first_iteration({p.name: p.read_bytes() for p in fixture.iterdir()})
+    assert got.keys() == want.keys()
+    for name in got:
+        what = f"{fixture.parent.name}/{fixture.name}: {name}"
+        if name in EXACT or name.startswith("summary.") or got[name].dtype.kind in "bUS":
+            assert got[name].shape == want[name].shape, what
+            assert np.array_equal(got[name], want[name]), what
+        else:
+            _close(what, got[name], want[name])
+
+
+def _perturbed(files: dict[str, bytes], rel: float) -> dict[str, bytes]:
+    """``files`` with the first measured value of iteration 1 scaled by ``1 + rel``."""
+    lines = files["measurements.csv"].decode().splitlines()
+    row = lines[1].split(",")
+    row[-1] = repr(float(row[-1]) * (1.0 + rel))
+    return {**files, "measurements.csv": "\n".join([lines[0], ",".join(row), *lines[2:]]).encode()}
+
+
+def test_agreement_across_machines_fails_on_a_change() -> None:
+    """The comparison across machines can fail: a measured value moved by 1e-8 relative (ten
+    times the tolerance), another seed and another strategy are each told apart from every set,
+    and a value moved by 1e-11 (a hundredth of the tolerance) is not."""
+    case = "scenario3_st2"
+    _, files = _former_run(case)
+
+    def run(extra: list[str], seed: int) -> dict[str, bytes]:
+        scenario, sets = CASES[case]
+        overrides = sets + extra + FORMER_BEHAVIOUR
+        return _files(
+            swarmcov.run(
+                swarmcov.apply_overrides(swarmcov.load_scenario(scenario), overrides), seed=seed
+            )
+        )
+
+    changed = {
+        "a value moved by 1e-8": _perturbed(files, 1e-8),
+        "seed 4": run([], 4),
+        "strategy 1": run(["strategy=1"], 3),
+    }
+    for fixture_set in _all_sets():
+        _assert_agrees(_perturbed(files, 1e-11), fixture_set / case)
+        for what, other in changed.items():
+            with pytest.raises(AssertionError):
+                _assert_agrees(other, fixture_set / case)
+                pytest.fail(f"{what} agrees with {fixture_set.name}")  # not reached
 
 
 @pytest.mark.parametrize("case", ["scenario1", "scenario3_st2_threshold", "scenario1_variants"])
