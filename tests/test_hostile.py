@@ -628,6 +628,59 @@ ROWS += [
         out_left=True, needs=("cluster",)),
 ]  # fmt: skip
 
+def _world_random(*args: str) -> tuple[str, ...]:
+    return ("world", "random", *args, "--out", "{tmp}/out")
+
+
+def _world_export(*args: str) -> tuple[str, ...]:
+    return ("world", "export", "scenario2", "--set", "world.obstacles=[]", *args,
+            "--out", "{tmp}/out")  # fmt: skip
+
+
+_RES = r"--resolution: must be a number of metres in \[1e-06, 1e\+06\]"
+_SIGMA = r"--sigma: must be MIN MAX with 0\.001 <= MIN <= MAX <= 1\.024e\+06 m \(a map cell"
+_PEAK = r"--peak: must be MIN MAX with 0 < MIN <= MAX <= 1e\+12"
+_SCALE = (r"--scale: \S+ takes the world's lengths out of range: coordinates must stay within "
+          r"\+-1e\+12 m and standard deviations at least 1e-12 m$")  # fmt: skip
+
+ROWS += [
+    # 13. world random and world export: every option within its range, named
+    Row("world-random-resolution-nan", "r3.13", _world_random("--resolution", "nan"), 2,
+        rf"^swarmcov: error: {_RES}, got nan$"),
+    Row("world-random-resolution-inf", "r3.13", _world_random("--resolution", "inf"), 2,
+        rf"^swarmcov: error: {_RES}, got inf$"),
+    Row("world-random-resolution-0", "r3.13", _world_random("--resolution", "0"), 2,
+        rf"^swarmcov: error: {_RES}, got 0\.0$"),
+    Row("world-random-resolution-1e300", "r3.13", _world_random("--resolution", "1e300"), 2,
+        rf"^swarmcov: error: {_RES}, got 1e\+300$"),
+    Row("world-random-sigma-1e300", "r3.13", _world_random("--sigma", "1e300", "1e300"), 2,
+        rf"^swarmcov: error: {_SIGMA}.*got \[1e\+300, 1e\+300\]$"),
+    Row("world-random-sigma-nan", "r3.13", _world_random("--sigma", "nan", "40"), 2,
+        rf"^swarmcov: error: {_SIGMA}.*got \[nan, 40\.0\]$"),
+    Row("world-random-sigma-1e-300", "r3.13", _world_random("--sigma", "1e-300", "1"), 2,
+        rf"^swarmcov: error: {_SIGMA}.*got \[1e-300, 1\.0\]$"),
+    Row("world-random-peak-negative", "r3.13", _world_random("--peak", "-5", "-1"), 2,
+        rf"^swarmcov: error: {_PEAK}, got \[-5\.0, -1\.0\]$"),
+    Row("world-random-peak-zero", "r3.13", _world_random("--peak", "0", "1"), 2,
+        rf"^swarmcov: error: {_PEAK}, got \[0\.0, 1\.0\]$"),
+    Row("world-random-peak-inf", "r3.13", _world_random("--peak", "1", "inf"), 2,
+        rf"^swarmcov: error: {_PEAK}, got \[1\.0, inf\]$"),
+    Row("world-random-size-1", "r3.13", _world_random("--size", "1"), 2,
+        r"^swarmcov: error: --size: must be an integer >= 2, got 1$"),
+    Row("world-random-spacing-too-big", "r3.13", _world_random("--spacing", "1e9"), 2,
+        r"^swarmcov: error: --spacing: must be a number of metres in \(0, 256\] \(at least 4 "
+        r"grid cells along the side of 1024 m\), got 1000000000\.0$"),
+    Row("world-random-spacing-nan", "r3.13", _world_random("--spacing", "nan"), 2,
+        r"^swarmcov: error: --spacing: must be a number of metres in \(0, 256\].*got nan$"),
+    Row("world-export-scale-nan", "r3.13", _world_export("--scale", "nan"), 2,
+        r"^swarmcov: error: argument --scale: must be a finite number > 0, got nan$"),
+    Row("world-export-scale-1e300", "r3.13", _world_export("--scale", "1e300"), 2,
+        rf"^swarmcov: error: {_SCALE}"),
+    Row("world-export-scale-1e-320", "r3.13", _world_export("--scale", "1e-320"), 2,
+        rf"^swarmcov: error: {_SCALE}"),
+]  # fmt: skip
+
+
 ROWS += [
     # 15. seeds: one range, 0 .. 2**63 - 1, everywhere
     Row("run-seed-2-70", "r3.15", ("run", *FAST, "--seed", str(2**70), "--out", "{tmp}/out"), 2,

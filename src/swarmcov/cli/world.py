@@ -4,6 +4,7 @@ world export`` (a scenario's world and start positions in CoverageControl's file
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..errors import ConfigError
 from ..io import check_output_dir
@@ -13,8 +14,20 @@ __all__ = ["add_commands"]
 
 
 def _cmd_random(args: argparse.Namespace) -> int:
-    from ..scenarios.random_world import SCENARIO_FILE, write_random_world
+    from ..scenarios.random_world import SCENARIO_FILE, check_parameters, write_random_world
 
+    options = ("features", "robots", "size", "resolution", "sigma", "peak", "spacing")
+    check_parameters(
+        args.features,
+        args.robots,
+        args.size,
+        args.resolution,
+        tuple(args.sigma),
+        tuple(args.peak),
+        args.spacing,
+        args.iterations,
+        names={**{k: f"--{k}" for k in options}, "iterations": "--iterations"},
+    )
     check_output_dir(args.out)
     try:
         out = write_random_world(
@@ -45,6 +58,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
     out = export_world(config, args.out, scale=args.scale, ignore_obstacles=args.ignore_obstacles)
     print(out)
     return 0
+
+
+def _finite_positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
 
 
 def _nonnegative(text: str) -> int:
@@ -111,7 +134,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
         help="override a key, e.g. robots.count=16 (repeatable)",
     )
     e.add_argument(
-        "--scale", type=float, default=1.0, help="multiply every length by this factor (default 1)"
+        "--scale",
+        type=_finite_positive,
+        default=1.0,
+        help="multiply every length by this factor (default 1)",
     )
     e.add_argument(
         "--ignore-obstacles", action="store_true", help="export a world with obstacles without them"

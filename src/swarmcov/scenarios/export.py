@@ -32,7 +32,10 @@ from ..field.coverage_control import (
     read_environment,
 )
 
-__all__ = ["export_environment", "export_files", "export_world"]
+__all__ = ["SCALED_RANGE", "export_environment", "export_files", "export_world"]
+
+#: The least standard deviation and the largest coordinate magnitude (m) of a scaled world.
+SCALED_RANGE = (1e-12, 1e12)
 
 
 def export_environment(config: Any, scale: float = 1.0) -> Environment:
@@ -60,7 +63,22 @@ def export_environment(config: Any, scale: float = 1.0) -> Environment:
     b[:, :2] = (b[:, :2] - origin) * scale
     b[:, 2:4] *= scale
     polygons = tuple(Polygon((p.vertices - origin) * scale, p.importance) for p in env.polygons)
+    _check_scaled(scale, [b[:, :4], *(p.vertices for p in polygons)], b[:, 2:4])
     return Environment(b, polygons)
+
+
+def _check_scaled(scale: float, lengths: list[np.ndarray], sigmas: np.ndarray) -> None:
+    """The scaled world is one that can be read back and run: every coordinate and standard
+    deviation within :data:`SCALED_RANGE` in magnitude (a standard deviation at least its
+    lower end), so that the squares and products of lengths that the field and the geometry
+    compute stay far from float64's overflow and underflow."""
+    low, high = SCALED_RANGE
+    if all(np.all(np.abs(a) <= high) for a in lengths) and np.all(sigmas >= low):
+        return
+    raise ConfigError(
+        f"--scale: {scale:g} takes the world's lengths out of range: coordinates must stay "
+        f"within +-{high:g} m and standard deviations at least {low:g} m"
+    )
 
 
 def export_files(
@@ -81,6 +99,7 @@ def export_files(
     if config.field.kind == "coverage_control":
         origin = np.zeros(2)
     positions = (start_positions(config, world) - origin) * scale
+    _check_scaled(scale, [positions], np.ones(1))
     return {
         "world.env": format_environment(env).encode(),
         "world.pos": format_positions(positions).encode(),

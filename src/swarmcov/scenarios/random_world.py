@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from ..errors import ConfigError
 from ..field.coverage_control import Environment, format_environment, format_positions
 from ..seeds import check_seed
 
@@ -30,6 +31,8 @@ __all__ = [
     "POS_FILE",
     "SCENARIO_FILE",
     "PARAMS_FILE",
+    "RESOLUTION_RANGE",
+    "check_parameters",
 ]
 
 ENV_FILE = "world.env"
@@ -43,6 +46,102 @@ CC_PEAK = (6.0, 10.0)  # MinPeak, MaxPeak (a BND's scale: its mass)
 CC_SPEED = 5.0  # MaxRobotSpeed (m/s)
 CC_TIME_STEP = 1.0  # pTimeStep (s)
 GRID_CELLS = 128  # swarmcov cells along a side by default: spacing 8 m for a 1024 m world
+#: A map cell's side in m: a micrometre to 1000 km. Lengths of the world are then products of
+#: integers and numbers of this range, far from float64's overflow and underflow whatever the
+#: computation squares; the world's own precision (lengths against coordinates) is checked when
+#: the scenario is run.
+RESOLUTION_RANGE = (1e-6, 1e6)
+#: How far below a map cell and above the world's side a feature's standard deviation may go:
+#: a narrower feature is not resolved by CoverageControl's map, a wider one is a constant.
+SIGMA_FACTOR = 1000.0
+#: The largest feature scale (mass): the configuration's bound on a field's weight.
+MAX_PEAK = 1e12
+#: The fewest swarmcov grid cells along the world's side: a robot of radius one spacing (the
+#: default) and clearance half of it fits only in a world wider than three spacings.
+MIN_GRID_CELLS = 4
+
+_NAMES = {
+    "features": "features",
+    "robots": "robots",
+    "size": "size",
+    "resolution": "resolution",
+    "sigma": "sigma",
+    "peak": "peak",
+    "spacing": "spacing",
+    "iterations": "iterations",
+}
+
+
+def _finite(value: Any) -> bool:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    return ok and math.isfinite(value)
+
+
+def check_parameters(
+    features: Any = 32,
+    robots: Any = 32,
+    size: Any = 1024,
+    resolution: Any = 1.0,
+    sigma: Any = CC_SIGMA,
+    peak: Any = CC_PEAK,
+    spacing: Any = None,
+    iterations: Any = 100,
+    *,
+    names: dict[str, str] | None = None,
+) -> None:
+    """Raise a one-line :class:`~swarmcov.errors.ConfigError` naming the first parameter of
+    :func:`random_world` out of its range (``names`` maps a parameter to the name the message
+    gives it, e.g. ``{"sigma": "--sigma"}``). The ranges:
+
+    - ``features`` an integer >= 0, ``robots`` >= 1, ``size`` >= 2, ``iterations`` >= 1;
+    - ``resolution`` in :data:`RESOLUTION_RANGE` (m);
+    - ``sigma`` ``(min, max)`` with ``resolution / SIGMA_FACTOR <= min <= max <= side *
+      SIGMA_FACTOR``, ``side = size * resolution``;
+    - ``peak`` ``(min, max)`` with ``0 < min <= max <= MAX_PEAK`` (a feature's mass: none
+      negative);
+    - ``spacing`` (``None``: ``side / 128``) with ``side / spacing >= MIN_GRID_CELLS``.
+    """
+    where = {**_NAMES, **(names or {})}
+
+    def refuse(key: str, rule: str, value: Any) -> ConfigError:
+        shown = list(value) if isinstance(value, tuple) else value
+        return ConfigError(f"{where[key]}: must be {rule}, got {shown!r}")
+
+    for key, value, low in (
+        ("features", features, 0),
+        ("robots", robots, 1),
+        ("size", size, 2),
+        ("iterations", iterations, 1),
+    ):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise refuse(key, f"an integer >= {low}", value)
+    lo_res, hi_res = RESOLUTION_RANGE
+    if not (_finite(resolution) and lo_res <= resolution <= hi_res):
+        raise refuse("resolution", f"a number of metres in [{lo_res:g}, {hi_res:g}]", resolution)
+    side = float(size) * float(resolution)
+    pairs = (
+        ("sigma", sigma, float(resolution) / SIGMA_FACTOR, side * SIGMA_FACTOR, "m"),
+        ("peak", peak, 0.0, MAX_PEAK, ""),
+    )
+    for key, value, low, high, unit in pairs:
+        pair = tuple(value) if isinstance(value, (tuple, list)) else ()
+        bound = f"{low:.6g} <= MIN" if low > 0 else "0 < MIN"
+        rule = f"MIN MAX with {bound} <= MAX <= {high:.6g}{' ' + unit if unit else ''}"
+        if key == "sigma":
+            rule += f" (a map cell / {SIGMA_FACTOR:g} to the side x {SIGMA_FACTOR:g})"
+        if len(pair) != 2 or not all(_finite(v) for v in pair):
+            raise refuse(key, rule, value)
+        a, b = float(pair[0]), float(pair[1])
+        if not ((a >= low if low > 0 else a > 0) and a <= b <= high):
+            raise refuse(key, rule, value)
+    if spacing is not None:
+        most = side / MIN_GRID_CELLS
+        if not (_finite(spacing) and 0 < spacing <= most):
+            rule = (
+                f"a number of metres in (0, {most:.6g}] (at least {MIN_GRID_CELLS} grid cells "
+                f"along the side of {side:.6g} m)"
+            )
+            raise refuse("spacing", rule, spacing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,12 +207,10 @@ def random_world(
     iterations: int = 100,
 ) -> RandomWorld:
     """A world of ``features`` circular BNDs and ``robots`` start positions on a
-    ``size x size`` CoverageControl map of cells of ``resolution`` m, drawn from ``seed``."""
+    ``size x size`` CoverageControl map of cells of ``resolution`` m, drawn from ``seed``.
+    Parameters out of their ranges (:func:`check_parameters`) raise ConfigError."""
     check_seed(seed, "seed")
-    if features < 0 or robots < 1 or size < 2:
-        raise ValueError("need features >= 0, robots >= 1 and size >= 2")
-    if not (0 < sigma[0] <= sigma[1]) or not (peak[0] <= peak[1]):
-        raise ValueError(f"need 0 < sigma min <= max and peak min <= max, got {sigma}, {peak}")
+    check_parameters(features, robots, size, resolution, sigma, peak, spacing, iterations)
     side = size * float(resolution)
     rng = np.random.default_rng(seed)
     bnds = np.zeros((features, 6))

@@ -27,7 +27,13 @@ from typing import Any
 from ...config import Config
 from ...config.toml import resolve_paths
 from ...errors import ConfigError
-from ...scenarios.random_world import CC_PEAK, CC_SIGMA, RandomWorld, random_world
+from ...scenarios.random_world import (
+    CC_PEAK,
+    CC_SIGMA,
+    RandomWorld,
+    check_parameters,
+    random_world,
+)
 
 __all__ = ["RANDOM_KEYS", "WORLDS_DIR", "RandomWorldSpec", "parse_random", "write_worlds"]
 
@@ -120,7 +126,18 @@ def parse_random(value: Any, where: str) -> RandomWorldSpec:
     for key in ("sigma", "peak"):
         if key in value:
             kw[key] = _pair(value[key], f"{where}.{key}")
-    return RandomWorldSpec(**kw)
+    spec = RandomWorldSpec(**kw)
+    check_parameters(  # the ranges of swarmcov world random, between the keys too
+        spec.features,
+        spec.robots,
+        spec.size,
+        spec.resolution,
+        spec.sigma,
+        spec.peak,
+        spec.spacing,
+        names={k: f"{where}.{k}" for k in RANDOM_KEYS},
+    )
+    return spec
 
 
 def world_config(world: RandomWorld, folder: Path) -> Config:
