@@ -63,8 +63,8 @@ class Sources:
         if name not in self._json:
             path = self.root / RESULTS / f"{name}.json"
             if not path.is_file():
-                script = name.split("-")[0]
-                raise DataError(f"{RESULTS / (name + '.json')} is missing: run {how or script}")
+                how = how or f"python bench/{name.split('-')[0]}.py"
+                raise DataError(f"{RESULTS / (name + '.json')} is missing: run {how}")
             self._json[name] = json.loads(path.read_text(encoding="utf-8"))
         self.used.add(str(RESULTS / f"{name}.json"))
         return self._json[name]
