@@ -12,6 +12,7 @@ To add a case, add a :class:`Row` to ``ROWS``.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import errno
 import json
 import os
@@ -628,6 +629,7 @@ ROWS += [
         out_left=True, needs=("cluster",)),
 ]  # fmt: skip
 
+
 def _world_random(*args: str) -> tuple[str, ...]:
     return ("world", "random", *args, "--out", "{tmp}/out")
 
@@ -705,6 +707,99 @@ ROWS += [
     Row("world-random-seed-2-70", "r3.15",
         ("world", "random", "--seed", str(2**70), "--out", "{tmp}/out"), 2,
         rf"^swarmcov: error: argument --seed: {_SEED_RANGE}, got {2**70}$"),
+]  # fmt: skip
+
+
+# ------------------------------------------------- issue 22: items 5, 6, 7, 8, 9 and 12
+def _fast_connect(ctx: Ctx) -> None:
+    import swarmcov.experiments.sweep.runner
+
+    ctx.monkeypatch.setattr(swarmcov.experiments.sweep.runner, "CONNECT_TIMEOUT", 1.0)
+
+
+def _not_a_scheduler(kind: str) -> Callable[[Ctx], None]:
+    """{scheduler}: a free loopback port where no Dask scheduler is: ``http`` (Python's HTTP
+    server, as a dashboard port), ``garbage`` (a server that sends an HTTP reply at once and
+    keeps the connection open) or ``closed`` (nothing listens). The connection timeout is 1 s."""
+    import http.server
+    import socketserver
+    import threading
+
+    class Quiet(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *args: Any) -> None:
+            pass
+
+    class Garbage(socketserver.BaseRequestHandler):
+        def handle(self) -> None:
+            self.request.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+            self.request.settimeout(30)
+            with contextlib.suppress(OSError):
+                while self.request.recv(4096):
+                    pass
+
+    def setup(ctx: Ctx) -> None:
+        _fast_connect(ctx)
+        if kind == "closed":
+            with socket.socket() as s:
+                s.bind(("127.0.0.1", 0))
+                port = s.getsockname()[1]
+        else:
+            if kind == "http":
+                server: Any = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+            else:
+                server = socketserver.ThreadingTCPServer(("127.0.0.1", 0), Garbage)
+            server.daemon_threads = True
+            threading.Thread(target=server.serve_forever, daemon=True).start()
+            ctx.cleanups.append(server.server_close)
+            ctx.cleanups.append(server.shutdown)
+            port = server.server_address[1]
+        ctx.scheduler = f"tcp://127.0.0.1:{port}"
+
+    return setup
+
+
+_SWEEP_AT = ("sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--no-snapshot", "--quiet")
+_NO_ANSWER = r"^swarmcov: error: --scheduler: no Dask scheduler answered at tcp://127\.0\.0\.1:\d+ "
+_NOT_ADDRESS = r" is not a scheduler address; give tcp://HOST:PORT \(or tls://, ws://, wss://, or "
+_BENCH = """marks = [1.0]
+seeds = 1
+[[worlds]]
+label = "s1"
+scenario = "scenario1"
+[[controllers]]
+name = "lloyd"
+"""
+
+ROWS += [
+    # 6. --scheduler: bounded connection time, the address's form checked first
+    Row("sweep-scheduler-answers-http", "r3.6", (*_SWEEP_AT, "--scheduler", "{scheduler}"), 2,
+        _NO_ANSWER + r"within 1 s$", _all(_write("sweep.toml", SWEEP), _not_a_scheduler("http")),
+        max_seconds=15),
+    Row("sweep-scheduler-replies-http-at-once", "r3.6",
+        (*_SWEEP_AT, "--scheduler", "{scheduler}"), 2,
+        r"^swarmcov: error: --scheduler: (no Dask scheduler answered at \S+ within 1 s|"
+        r"tcp://\S+ did not answer as a Dask scheduler \(\w+\))$",
+        _all(_write("sweep.toml", SWEEP), _not_a_scheduler("garbage")), max_seconds=15),
+    Row("sweep-scheduler-closed-port", "r3.6", (*_SWEEP_AT, "--scheduler", "{scheduler}"), 2,
+        _NO_ANSWER + r"within 1 s$", _all(_write("sweep.toml", SWEEP), _not_a_scheduler("closed")),
+        max_seconds=15),
+    Row("sweep-scheduler-empty", "r3.6", (*_SWEEP_AT, "--scheduler", ""), 2,
+        r"^swarmcov: error: --scheduler: ''" + _NOT_ADDRESS + r"HOST:PORT\)$",
+        _all(_write("sweep.toml", SWEEP), _no_sweep)),
+    Row("sweep-scheduler-notaurl", "r3.6", (*_SWEEP_AT, "--scheduler", "notaurl"), 2,
+        r"^swarmcov: error: --scheduler: 'notaurl'" + _NOT_ADDRESS,
+        _all(_write("sweep.toml", SWEEP), _no_sweep)),
+    Row("sweep-scheduler-port-out-of-range", "r3.6",
+        (*_SWEEP_AT, "--scheduler", "tcp://127.0.0.1:70000"), 2,
+        r"^swarmcov: error: --scheduler: 'tcp://127\.0\.0\.1:70000'" + _NOT_ADDRESS,
+        _all(_write("sweep.toml", SWEEP), _no_sweep)),
+    Row("benchmark-scheduler-notaurl", "r3.6",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet", "--scheduler", "x"),
+        2, r"^swarmcov: error: --scheduler: 'x'" + _NOT_ADDRESS,
+        _all(_write("bench.toml", _BENCH), _no_sweep)),
+    Row("reproduce-scheduler-notaurl", "r3.6",
+        ("reproduce", "--quick", "--out", "{tmp}/out", "--quiet", "--scheduler", "a b:1"), 2,
+        r"^swarmcov: error: --scheduler: 'a b:1'" + _NOT_ADDRESS, _no_sweep),
 ]  # fmt: skip
 
 

@@ -519,7 +519,7 @@ def test_scheduler_option_with_separately_started_processes(tmp_path, capsys):
 def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
     from swarmcov.experiments.sweep import runner
 
-    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
     path = _write(tmp_path, f'scenario = "scenario1"\nseeds = 1\n{FAST}')
     address = f"tcp://127.0.0.1:{_free_port()}"
     cmd = ["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"]

@@ -27,6 +27,7 @@ from typing import Any
 from ...errors import ConfigError
 from ...io import atomic_output_file, write_json
 from ..sweep import SweepOutcome, run_sweep
+from ..sweep.runner import check_scheduler_address
 from .analysis import collect
 from .render import render_report
 from .spec import Benchmark
@@ -83,6 +84,8 @@ def run_benchmark(
     :func:`~swarmcov.experiments.sweep.run_sweep` (no per-run snapshot is drawn). Ctrl-C stops
     the runs (finished ones are kept) and propagates before the report is written.
     """
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     directory = Path(out)
     created = not directory.exists()
     _prepare(directory)

@@ -135,12 +135,9 @@ def _warm_up() -> float:
 
 
 def _warm_workers(address: str) -> None:
-    from distributed import Client
+    from ..sweep.runner import connect_scheduler
 
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise ConfigError(f"--scheduler: cannot connect to {address}: {exc}") from None
+    client = connect_scheduler(address)
     try:
         client.run(_warm_up)
     finally:
@@ -232,6 +229,10 @@ def reproduce(
         raise ConfigError("--workers: applies to a local cluster only, not with --scheduler")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {workers}")
+    if scheduler is not None:
+        from ..sweep.runner import check_scheduler_address
+
+        check_scheduler_address(scheduler)
     if quick:
         seeds = 1
     dest = Path(out)

@@ -27,6 +27,7 @@ import fcntl
 import itertools
 import json
 import os
+import re
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -43,8 +44,11 @@ from ...record.writer import summary as run_summary
 from .spec import RunSpec, Sweep, run_id
 
 __all__ = [
+    "CONNECT_TIMEOUT",
     "RunRecord",
     "SweepOutcome",
+    "check_scheduler_address",
+    "connect_scheduler",
     "execute_run",
     "run_sweep",
     "results_frame",
@@ -56,7 +60,63 @@ __all__ = [
 RESULT_COLUMNS = ("run_id", "status", "error")
 _TABLE_INTERVAL_S = 0.5  # rewrite the results table at most this often while runs finish
 _LOCK_NAME = ".sweep.lock"
-CONNECT_TIMEOUT = "15s"  # how long to try reaching a --scheduler before giving up
+#: Seconds to wait for a ``--scheduler`` to answer as a Dask scheduler before giving up.
+CONNECT_TIMEOUT = 10.0
+_ADDRESS = re.compile(
+    r"(?:(?:tcp|tls|ws|wss)://)?(?:[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?|\[[0-9A-Fa-f:.]+\])"
+    r":(\d{1,5})"
+)
+
+
+def check_scheduler_address(address: Any) -> str:
+    """``address`` if it has the form of a Dask scheduler's address, ``[PROTOCOL://]HOST:PORT``
+    (protocol tcp, tls, ws or wss; port 1 to 65535), else a ConfigError naming it."""
+    m = _ADDRESS.fullmatch(address) if isinstance(address, str) else None
+    if m is None or not 1 <= int(m.group(1)) <= 65535:
+        raise ConfigError(
+            f"--scheduler: {address!r} is not a scheduler address; give tcp://HOST:PORT "
+            "(or tls://, ws://, wss://, or HOST:PORT)"
+        )
+    return address
+
+
+async def _probe(address: str, seconds: float) -> None:
+    """Connect a client to ``address`` and close it, all within ``seconds``: an address that
+    accepts the connection but does not answer as a Dask scheduler (a web server, a dashboard
+    port) would otherwise keep Dask's client waiting forever."""
+    import asyncio
+
+    from distributed import Client
+
+    client = Client(address, asynchronous=True, timeout=seconds)
+    try:
+        await asyncio.wait_for(client, seconds)
+    finally:
+        await asyncio.wait_for(client.close(), seconds)
+
+
+def connect_scheduler(address: str) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``, or a ConfigError within
+    :data:`CONNECT_TIMEOUT` seconds (nothing answers, or not as a Dask scheduler)."""
+    import asyncio
+
+    from distributed import Client
+
+    seconds = float(CONNECT_TIMEOUT)
+    try:
+        asyncio.run(_probe(address, seconds))
+    except (OSError, TimeoutError):
+        raise ConfigError(
+            f"--scheduler: no Dask scheduler answered at {address} within {seconds:g} s"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - what answered does not speak Dask's protocol
+        raise ConfigError(
+            f"--scheduler: {address} did not answer as a Dask scheduler ({type(exc).__name__})"
+        ) from None
+    try:
+        return Client(address, timeout=seconds)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError(f"--scheduler: cannot connect to {address}: {exc}") from None
 
 
 @dataclass
@@ -260,10 +320,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
     # A lost worker is handled by resubmitting from the client (see run_sweep), the same way for
     # a local and a remote cluster, so the local scheduler gives up on a task at the first loss.
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        client = connect_scheduler(scheduler)
         try:
             versions = set(client.run(_worker_version).values())
             from ... import __version__
@@ -331,6 +388,8 @@ def run_sweep(
     """
     if workers is not None and scheduler is not None:
         raise ConfigError("--workers: applies to a local cluster only, not with --scheduler")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {workers}")
     if retries < 0:
