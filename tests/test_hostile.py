@@ -683,6 +683,34 @@ ROWS += [
 ]  # fmt: skip
 
 
+def _floor(resolution: str, origin: str = "[0.0, 0.0, 0.0]") -> Callable[[Ctx], None]:
+    """{tmp}/floor.yaml: a free map of 20 x 20 pixels with these values as written."""
+    return _all(_write("floor.pgm", b"P5\n20 20\n255\n" + bytes([254]) * 400),
+                _write("floor.yaml", f"image: floor.pgm\nresolution: {resolution}\n"
+                                     f"origin: {origin}\n"))  # fmt: skip
+
+
+_MAP_RUN = ("run", *FAST, "--set", "world.map={tmp}/floor.yaml", "--quiet", "--out", "{tmp}/out")
+
+ROWS += [
+    # 14. occupancy-map YAML: what ROS's map_server reads, at magnitudes the geometry resolves
+    Row("map-resolution-5e-2", "r3.14", _MAP_RUN, 0, None, _floor("5e-2"), out_left=True),
+    Row("map-resolution-5E-2-origin-1e-1", "r3.14", _MAP_RUN, 0, None,
+        _floor("5E-2", "[-1e-1, +1e-1, 0]"), out_left=True),
+    Row("map-resolution-1e306", "r3.14", _MAP_RUN, 2,
+        r"^swarmcov: error: world\.map: \S+/floor\.yaml: resolution must be a cell side of 1e-06 "
+        r"to 1e\+06 m, got 1e\+306$", _all(_floor("1.0e+306"), _no_mission)),
+    Row("map-resolution-1e-300", "r3.14", _MAP_RUN, 2,
+        r"^swarmcov: error: world\.map: \S+/floor\.yaml: resolution must be a cell side of 1e-06 "
+        r"to 1e\+06 m, got 1e-300$", _all(_floor("1.0e-300"), _no_mission)),
+    Row("map-origin-1e12", "r3.14", _MAP_RUN, 2,
+        r"^swarmcov: error: world\.map: \S+/floor\.yaml: coordinates up to 1e\+12 are 0\.000122 "
+        r"apart in float64, too coarse for cells of 0\.05 m: a cell must span at least 65536 such "
+        r"spacings \(8 m\) for the clearance guarantee; move the origin nearer to 0 or use larger "
+        r"cells$", _all(_floor("0.05", "[1.0e+12, 0.0, 0.0]"), _no_mission)),
+]  # fmt: skip
+
+
 ROWS += [
     # 15. seeds: one range, 0 .. 2**63 - 1, everywhere
     Row("run-seed-2-70", "r3.15", ("run", *FAST, "--seed", str(2**70), "--out", "{tmp}/out"), 2,

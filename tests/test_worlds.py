@@ -425,6 +425,69 @@ def test_map_thresholds_follow_ros(tmp_path, negate):
     np.testing.assert_array_equal(m.unknown, (p <= 0.6) & (p >= 0.3))
 
 
+def _yaml_map(tmp_path, **values: str) -> Path:
+    """A 4 x 6 free map whose YAML holds ``values`` as they are written."""
+    (tmp_path / "f.pgm").write_bytes(b"P5\n6 4\n255\n" + bytes([254]) * 24)
+    keys = {"resolution": "0.05", "origin": "[0.0, 0.0, 0.0]", **values}
+    text = "image: f.pgm\n" + "".join(f"{k}: {v}\n" for k, v in keys.items())
+    (tmp_path / "f.yaml").write_text(text)
+    return tmp_path / "f.yaml"
+
+
+# What C++'s stream extraction reads whole as a double, as ROS's map_server (yaml-cpp) reads a
+# scalar; PyYAML's YAML 1.1 resolver types the first three as strings (a float needs a dot).
+ROS_NUMBERS = ["5e-2", "5E-2", "1e-1", "0.05", "5", "+0.5", ".05", "5.", "'0.05'", '"5e-2"']
+
+
+@pytest.mark.parametrize("text", ROS_NUMBERS)
+def test_map_numbers_are_read_as_ros_reads_them(tmp_path, text):
+    import yaml
+
+    plain = text.strip("'\"")
+    m = read_map(_yaml_map(tmp_path, resolution=text, origin=f"[{text}, -1e-1, 0]"))
+    assert m.resolution == float(plain)
+    assert m.origin == (float(plain), -0.1)
+    if text in ("5e-2", "5E-2", "1e-1"):  # the resolver PyYAML follows would not type them
+        assert isinstance(yaml.safe_load(f"r: {text}")["r"], str)
+
+
+@pytest.mark.parametrize("text", ["0x10", "1_000", ".inf", "-.inf", ".nan", "true", "5e-2m", "''"])
+def test_map_numbers_ros_does_not_read_are_refused(tmp_path, text):
+    with pytest.raises(ConfigError, match=r"resolution must be a finite number, got "):
+        read_map(_yaml_map(tmp_path, resolution=text))
+
+
+@pytest.mark.parametrize("text, ok", [("'1'", True), ("+1", True), ("true", False), ("1.0", False)])
+def test_map_negate_is_an_integer_as_ros_reads_it(tmp_path, text, ok):
+    path = _yaml_map(tmp_path, negate=text)
+    if ok:
+        assert read_map(path).occupied.all()  # negated: the white pixels are occupied
+    else:
+        with pytest.raises(ConfigError, match=r"negate must be 0 or 1, got "):
+            read_map(path)
+
+
+@pytest.mark.parametrize("resolution", ["1.0e+306", "1e7", "1e-7", "1e-300"])
+def test_map_cells_out_of_range_are_refused(tmp_path, resolution):
+    with pytest.raises(ConfigError, match=r"resolution must be a cell side of 1e-06 to 1e\+06 m"):
+        read_map(_yaml_map(tmp_path, resolution=resolution))
+
+
+def test_map_cells_must_span_many_float64_spacings_of_its_coordinates(tmp_path):
+    # the largest coordinate of a 6-pixel-wide map of 5 cm cells at origin x is x + 0.3; the
+    # cell spans 2**16 spacings of it while np.spacing(x + 0.3) <= 0.05 / 2**16
+    from swarmcov.world.occupancy import MIN_CELL_SPACINGS
+
+    limit = 0.05 / MIN_CELL_SPACINGS
+    ok = 2.0 ** math.floor(math.log2(limit / np.finfo(float).eps))  # spacing(ok) <= limit
+    assert np.spacing(ok) <= limit < np.spacing(2 * ok)
+    assert read_map(_yaml_map(tmp_path, origin=f"[{ok - 1.0!r}, 0, 0]")).origin[0] == ok - 1.0
+    with pytest.raises(ConfigError, match=r"too coarse for cells of 0\.05 m: a cell must span"):
+        read_map(_yaml_map(tmp_path, origin=f"[{2 * ok!r}, 0, 0]"))
+    with pytest.raises(ConfigError, match=r"too coarse for cells of 0\.05 m"):
+        OccupancyMap(occupied=np.zeros((4, 6), bool), resolution=0.05, origin=(0.0, -4 * ok))
+
+
 def test_png_maps_average_their_colour_channels(tmp_path):
     from PIL import Image
 

@@ -22,6 +22,7 @@ import tomli_w
 from ..errors import ConfigError
 from ..field.coverage_control import Environment, format_environment, format_positions
 from ..seeds import check_seed
+from ..world.occupancy import CELL_RANGE
 
 __all__ = [
     "RandomWorld",
@@ -46,11 +47,11 @@ CC_PEAK = (6.0, 10.0)  # MinPeak, MaxPeak (a BND's scale: its mass)
 CC_SPEED = 5.0  # MaxRobotSpeed (m/s)
 CC_TIME_STEP = 1.0  # pTimeStep (s)
 GRID_CELLS = 128  # swarmcov cells along a side by default: spacing 8 m for a 1024 m world
-#: A map cell's side in m: a micrometre to 1000 km. Lengths of the world are then products of
-#: integers and numbers of this range, far from float64's overflow and underflow whatever the
-#: computation squares; the world's own precision (lengths against coordinates) is checked when
-#: the scenario is run.
-RESOLUTION_RANGE = (1e-6, 1e6)
+#: A map cell's side in m, that of an occupancy map (:data:`swarmcov.world.occupancy.CELL_RANGE`):
+#: a micrometre to 1000 km. Lengths of the world are then far from float64's overflow and
+#: underflow whatever the computation squares; the world's own precision (lengths against
+#: coordinates) is checked when the scenario is run.
+RESOLUTION_RANGE = CELL_RANGE
 #: How far below a map cell and above the world's side a feature's standard deviation may go:
 #: a narrower feature is not resolved by CoverageControl's map, a wider one is a constant.
 SIGMA_FACTOR = 1000.0

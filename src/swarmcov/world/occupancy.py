@@ -17,11 +17,31 @@ occupied_thresh``, free when ``p < free_thresh`` and unknown otherwise. Unknown 
 as obstacles. Image row 0 is the top of the map.
 
 Arrays: ``occupied`` and ``unknown`` ``(rows, cols)`` bool in image order (row 0 at the top).
+
+Values are read as ROS reads them: ``map_server`` (yaml-cpp) converts each scalar when it asks
+for a number, so any text that C++'s stream extraction reads whole as a number is one: ``0.05``,
+``5e-2``, ``5E-2``, ``.05``, ``+5.``, ``1`` (YAML 1.1's resolver, which PyYAML follows, would
+take ``5e-2`` for a string, since its floats need a dot), quoted or not; ``negate`` is an
+integer. Anything else (``0x10``, ``1_000``, ``.inf``, ``true`` for a number) is refused.
+
+Magnitudes (:data:`CELL_RANGE`, :data:`MIN_CELL_SPACINGS`): the map's values alone must keep
+the geometry exact enough for the clearance guarantee. float64 numbers near a coordinate of
+magnitude ``A`` are ``u = np.spacing(A)`` apart (``2.2e-16 A``): each pixel corner, each
+obstacle edge and each position near it is rounded by up to ``u / 2``, and the clearance tests
+subtract such coordinates. The map's cell side must therefore span many spacings ``u`` of the
+map's largest coordinate (its corners, origin included): at least ``MIN_CELL_SPACINGS = 2**16``,
+the rule that swarmcov applies to every length of a world against its domain, so that the
+rounding is at most ``2**-16`` of a cell. A 5 cm map can then lie up to about 3e8 m from the
+origin. And the cell side itself lies in ``CELL_RANGE`` (1e-6 m to 1e6 m): with the first rule
+every coordinate is then below 1e17 m, so the squares and products of lengths that the geometry
+and the field compute stay far from float64's overflow (1.8e308) and underflow (2.2e-308); a map
+of ``resolution: 1.0e+306`` (whose squared distances are infinite) is refused.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -33,7 +53,16 @@ from shapely.geometry.base import BaseGeometry
 
 from ..errors import ConfigError
 
-__all__ = ["OccupancyMap", "read_map", "write_map"]
+__all__ = ["CELL_RANGE", "MIN_CELL_SPACINGS", "OccupancyMap", "read_map", "write_map"]
+
+#: The side of a map cell (``resolution``), in metres: a micrometre to 1000 km.
+CELL_RANGE = (1e-6, 1e6)
+#: float64 spacings of the map's largest coordinate that a cell side must span.
+MIN_CELL_SPACINGS = 2.0**16
+
+# A number as C++'s stream extraction reads one whole (ROS's map_server, through yaml-cpp).
+_ROS_DOUBLE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_ROS_INT = re.compile(r"[+-]?\d+")
 
 #: Pixel values written by :func:`write_map` (those of ROS's map_saver).
 FREE_PIXEL, OCCUPIED_PIXEL, UNKNOWN_PIXEL = 254, 0, 205
@@ -78,6 +107,7 @@ class OccupancyMap:
         org = tuple(float(v) for v in self.origin)
         if len(org) != 2 or not np.all(np.isfinite(org)):
             raise ConfigError(f"world.map: origin must be finite [x, y], got {self.origin}")
+        _check_magnitudes(res, org, occ.shape, self.source)
         occ, unk = occ.copy(), unk.copy()
         occ.setflags(write=False)
         unk.setflags(write=False)
@@ -140,24 +170,69 @@ class OccupancyMap:
         return shapely.union_all(boxes)
 
 
+def _check_magnitudes(
+    resolution: float, origin: tuple[float, ...], shape: tuple[int, ...], source: str
+) -> None:
+    """The map's cell side in :data:`CELL_RANGE` and at least :data:`MIN_CELL_SPACINGS`
+    float64 spacings of its largest coordinate (see the module docstring)."""
+    where = f"world.map: {source}" if source else "world.map"
+    low, high = CELL_RANGE
+    if not low <= resolution <= high:
+        raise ConfigError(
+            f"{where}: resolution must be a cell side of {low:g} to {high:g} m, got {resolution!r}"
+        )
+    rows, cols = shape
+    x0, y0 = origin
+    largest = max(abs(x0), abs(y0), abs(x0 + cols * resolution), abs(y0 + rows * resolution))
+    u = float(np.spacing(largest))
+    if resolution < MIN_CELL_SPACINGS * u:
+        raise ConfigError(
+            f"{where}: coordinates up to {largest:.6g} are {u:.3g} apart in float64, too coarse "
+            f"for cells of {resolution!r} m: a cell must span at least {MIN_CELL_SPACINGS:.0f} "
+            f"such spacings ({MIN_CELL_SPACINGS * u:.3g} m) for the clearance guarantee; move "
+            "the origin nearer to 0 or use larger cells"
+        )
+
+
 # ------------------------------------------------------------------------------ reading
+def _ros_number(value: Any) -> float | None:
+    """A YAML scalar as ROS reads it as a double (the text of a number, or one PyYAML typed),
+    ``None`` when it is not one."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str) and _ROS_DOUBLE.fullmatch(value.strip()):
+        return float(value)
+    return None
+
+
 def _number(meta: dict[str, Any], key: str, where: str, default: float | None = None) -> float:
     if key not in meta:
         if default is None:
             raise ConfigError(f"{where}: missing key {key!r}")
         return default
-    v = meta[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-        raise ConfigError(f"{where}: {key} must be a finite number, got {v!r}")
-    return float(v)
+    v = _ros_number(meta[key])
+    if v is None or not np.isfinite(v):
+        raise ConfigError(f"{where}: {key} must be a finite number, got {meta[key]!r}")
+    return v
+
+
+def _load_yaml(text: str) -> Any:
+    """The YAML document with every scalar a string, as yaml-cpp hands them to ROS."""
+    import yaml
+
+    return yaml.load(text, Loader=yaml.BaseLoader)  # noqa: S506 - builds only str, list, dict
 
 
 def _pixels(path: Path, where: str) -> np.ndarray:
     """The image as ``(rows, cols)`` floats on the 8-bit scale (channels averaged)."""
-    from PIL import Image, UnidentifiedImageError
+    from PIL import UnidentifiedImageError
+
+    from ..config.resources import open_image
 
     try:
-        with Image.open(path) as img:
+        with open_image(path, where) as img:  # its size checked against the memory limit first
             img.load()
             mode = img.mode
             if mode in ("P", "PA"):
@@ -186,7 +261,7 @@ def _read_cached(path: str, stamp: tuple[int, int, int, int]) -> OccupancyMap:
     where = f"world.map: {path}"
     p = Path(path)
     try:
-        meta = yaml.safe_load(p.read_text(encoding="utf-8"))
+        meta = _load_yaml(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{where}: cannot read the map file: {exc}") from None
     except yaml.YAMLError as exc:
@@ -199,19 +274,17 @@ def _read_cached(path: str, stamp: tuple[int, int, int, int]) -> OccupancyMap:
     resolution = _number(meta, "resolution", where)
     if resolution <= 0:
         raise ConfigError(f"{where}: resolution must be > 0, got {resolution}")
-    origin = meta.get("origin")
-    if not (
-        isinstance(origin, (list, tuple))
-        and len(origin) in (2, 3)
-        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in origin)
-        and np.all(np.isfinite(origin))
-    ):
-        raise ConfigError(f"{where}: origin must be [x, y, yaw], got {origin!r}")
+    given = meta.get("origin")
+    parsed = [_ros_number(v) for v in given] if isinstance(given, (list, tuple)) else []
+    origin = [v for v in parsed if v is not None and np.isfinite(v)]
+    if len(origin) not in (2, 3) or len(origin) != len(parsed):
+        raise ConfigError(f"{where}: origin must be [x, y, yaw] of numbers, got {given!r}")
     if len(origin) == 3 and origin[2] != 0:
-        raise ConfigError(f"{where}: a rotated map (origin yaw {origin[2]}) is not supported")
-    negate = meta.get("negate", 0)
-    if negate not in (0, 1):  # True and False compare equal to 1 and 0
-        raise ConfigError(f"{where}: negate must be 0 or 1, got {negate!r}")
+        raise ConfigError(f"{where}: a rotated map (origin yaw {origin[2]:g}) is not supported")
+    text = meta.get("negate", "0")
+    negate = int(text) if isinstance(text, str) and _ROS_INT.fullmatch(text.strip()) else None
+    if negate not in (0, 1):
+        raise ConfigError(f"{where}: negate must be 0 or 1, got {text!r}")
     occ_t = _number(meta, "occupied_thresh", where, 0.65)
     free_t = _number(meta, "free_thresh", where, 0.196)
     if not (0.0 <= free_t <= occ_t <= 1.0):
@@ -233,7 +306,7 @@ def _read_cached(path: str, stamp: tuple[int, int, int, int]) -> OccupancyMap:
         occupied=occupied,
         unknown=~occupied & ~free,
         resolution=resolution,
-        origin=(float(origin[0]), float(origin[1])),
+        origin=(origin[0], origin[1]),
         source=path,
     )
 
@@ -255,9 +328,7 @@ def read_map(path: str | os.PathLike[str]) -> OccupancyMap:
         raise ConfigError(f"world.map: {p}: the map file does not exist")
     image_stamp = (-1, -1)
     try:  # the image's stamp too, so that a rewritten image is read again
-        import yaml
-
-        meta = yaml.safe_load(p.read_text(encoding="utf-8"))
+        meta = _load_yaml(p.read_text(encoding="utf-8"))
         if isinstance(meta, dict) and isinstance(meta.get("image"), str):
             img = Path(meta["image"]).expanduser()
             image_stamp = _stamp(img if img.is_absolute() else p.parent / img)
