@@ -31,11 +31,11 @@ obstacle edge and each position near it is rounded by up to ``u / 2``, and the c
 subtract such coordinates. The map's cell side must therefore span many spacings ``u`` of the
 map's largest coordinate (its corners, origin included): at least ``MIN_CELL_SPACINGS = 2**16``,
 the rule that swarmcov applies to every length of a world against its domain, so that the
-rounding is at most ``2**-16`` of a cell. A 5 cm map can then lie up to about 3e8 m from the
-origin. And the cell side itself lies in ``CELL_RANGE`` (1e-6 m to 1e6 m): with the first rule
-every coordinate is then below 1e17 m, so the squares and products of lengths that the geometry
-and the field compute stay far from float64's overflow (1.8e308) and underflow (2.2e-308); a map
-of ``resolution: 1.0e+306`` (whose squared distances are infinite) is refused.
+rounding is at most ``2**-16`` of a cell. A 5 cm map can then lie up to about 4e9 m (2**32)
+from the origin. And the cell side itself lies in ``CELL_RANGE`` (1e-6 m to 1e6 m): with the
+first rule every coordinate is then below 1e17 m, so the squares and products of lengths that
+the geometry and the field compute stay far from float64's overflow (1.8e308) and underflow
+(2.2e-308); a map of ``resolution: 1.0e+306`` (whose squared distances are infinite) is refused.
 """
 
 from __future__ import annotations
