@@ -398,6 +398,16 @@ def mission_horizon(src: Sources) -> str:
     )
 
 
+def engine(src: Sources) -> str:
+    d = src.bench("bench_engine")
+    v = d["values"]
+    same = "the same mission" if v["same_mission_time"] else "**different missions**"
+    return (
+        f"real-time factor ratio {v['ratio']:.2f}, median of {len(_table(d, 'repeats')) // 2} "
+        f"repeats each, {same}, {load(d)}"
+    )
+
+
 def _office_ratios(src: Sources) -> tuple[float, float, float]:
     d = src.bench("bench_geometry")
     office = [r for r in _table(d, "queries") if r["world"] == "office"]
@@ -555,6 +565,9 @@ class Ranked:
             row = {"world": world, "controller": controller}
             row |= {f"cost at {c[len('cost_t') :].replace('_', '.')} s": r[c] for c in marks}
             row |= {"final RMSE": r["final_rmse"], "distance (m)": r["distance"]}
+            part = ok[(ok["world"] == world) & (ok["controller"] == controller)]
+            row |= {"collisions": float(part["collisions"].sum()),
+                    "stalled steps": float(part["stalled_steps"].sum(min_count=1))}  # fmt: skip
             self.measures.append(row)
 
     def _from_report(self, text: str) -> None:
@@ -584,9 +597,9 @@ class Ranked:
              "mean": float(r["final cost, mean [95% CI]"].split()[0])}
             for r in per_world
         ]  # fmt: skip
-        keep = ("world", "controller", "final RMSE", "distance (m)")
+        keep = ("world", "controller", "final RMSE", "distance (m)", "collisions", "stalled steps")
         self.measures = [
-            {k: (v if k in keep[:2] else float(v)) for k, v in r.items()
+            {k: (v if k in keep[:2] else float(v.replace("n/a", "nan"))) for k, v in r.items()
              if k in keep or k.startswith("cost at")}
             for r in measures
         ]  # fmt: skip
@@ -704,6 +717,46 @@ def cc32_ranking(src: Sources) -> str:
     return markdown(header, rows)
 
 
+#: The controllers that estimate the field with the GP (``cc32``).
+_GP_CONTROLLERS = ("explore_then_exploit", "todescato2017", "prabowo2019", "ucb", "lloyd")
+
+
+def _worlds_text(k: int, n: int) -> str:
+    return f"all {n}" if k == n else f"{k} of {n}"
+
+
+def cc32_oracle_won(src: Sources) -> str:
+    cc = _ranked(src, CC32)
+    won = sum(1 for r in cc.per_world if r["controller"] == "clairvoyant" and r["rank"] == 1)
+    return f"{_worlds_text(won, len(cc.worlds))} worlds"
+
+
+def cc32_gp_beat_cvt(src: Sources) -> str:
+    cc = _ranked(src, CC32)
+    mean = {(r["world"], r["controller"]): r["mean"] for r in cc.per_world}
+    beaten = sum(
+        1
+        for w in cc.worlds
+        if all(mean[(w, c)] < mean[(w, "centralized_cvt")] for c in _GP_CONTROLLERS)
+    )
+    return _worlds_text(beaten, len(cc.worlds))
+
+
+def no_collision(src: Sources) -> str:
+    bad = []
+    for name, path in (("cc32", CC32), ("paper", PAPER)):
+        ranked = _ranked(src, path)
+        coll = sum(r["collisions"] for r in ranked.measures)
+        stalls = sum(
+            r["stalled steps"] for r in ranked.measures if r["stalled steps"] == r["stalled steps"]
+        )
+        if coll or stalls:
+            bad.append(
+                f"{name}: {coll:.0f} steps with a collision, {stalls:.0f} stalled robot-steps"
+            )
+    return "; ".join(bad) + "." if bad else "No run of either collided or stalled."
+
+
 #: Every region: name -> (builder, what it is built from).
 REGIONS: dict[str, tuple[Callable[[Sources], str], str]] = {
     "compile-time": (compile_time, "bench_compile"),
@@ -720,6 +773,7 @@ REGIONS: dict[str, tuple[Callable[[Sources], str], str]] = {
     "mission": (mission, "bench_mission"),
     "mission-machine": (mission_machine, "bench_mission"),
     "mission-horizon": (mission_horizon, "bench_mission"),
+    "engine": (engine, "bench_engine"),
     "geometry": (geometry, "bench_geometry"),
     "swarm256": (swarm256, "bench_swarm"),
     "swarm1024": (swarm1024, "bench_swarm-big"),
@@ -729,6 +783,9 @@ REGIONS: dict[str, tuple[Callable[[Sources], str], str]] = {
     "envs": (envs, "bench_envs"),
     "envs-machine": (envs_machine, "bench_envs"),
     "benchmark-timing": (benchmark_timing, "bench_benchmark-paper"),
+    "cc32-oracle-won": (cc32_oracle_won, f"{CC32} (else its report.md)"),
+    "cc32-gp-beat-cvt": (cc32_gp_beat_cvt, f"{CC32} (else its report.md)"),
+    "no-collision": (no_collision, f"{CC32}, {PAPER} (else their report.md)"),
     "ranking": (ranking_readme, f"{CC32}, {PAPER} (else their report.md)"),
     "paper-worlds": (paper_worlds, f"{PAPER} (else its report.md)"),
     "paper-ranking": (paper_ranking, f"{PAPER} (else its report.md)"),

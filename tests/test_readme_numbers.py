@@ -74,9 +74,11 @@ _NUMBER = re.compile(r"\d+\.\d+|\d+")
 
 
 def _edit_first_number(body: str) -> str:
-    """``body`` with its first number changed (its last digit plus one, 9 -> 0)."""
+    """``body`` with its first number changed (its last digit plus one, 9 -> 0); a body with no
+    number gets a word inserted."""
     m = _NUMBER.search(body)
-    assert m is not None, body
+    if m is None:
+        return body.replace(" ", " not ", 1)
     digits = m.group(0)
     last = str((int(digits[-1]) + 1) % 10)
     return body[: m.start()] + digits[:-1] + last + body[m.end() :]
