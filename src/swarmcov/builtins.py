@@ -151,6 +151,7 @@ def _hrvo(config: Any, world: Any) -> Any:
         w=nc.w,
         time_horizon_obstacles=horizon if math.isfinite(horizon) else None,
         time_horizon=robots if math.isfinite(robots) else None,
+        origin=(world.domain[0], world.domain[2]),  # relative to the domain's corner
     )
 
 

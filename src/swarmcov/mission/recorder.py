@@ -38,10 +38,9 @@ TIMED_STAGES = ("estimation", "partition", "planning", "navigation")
 STALL_WINDOW = 20
 #: ... as a net displacement below this fraction of ``v_max * dt`` per step, ...
 STALL_FRACTION = 0.02
-#: ... of a robot not at its goal whose nearest other robot's centre is farther than this many
-#: radii (nobody near it: nothing but obstacles and the boundary can be holding it back), or of
-#: any robot not at its goal while every robot not at its goal is as still (a standstill of
-#: the swarm: nobody moves who could make room, so nothing will change).
+#: ... of a robot not at its goal whose every other robot within this many radii (centre to
+#: centre) is stalled too: nobody near it (nothing but obstacles and the boundary can be holding
+#: it back), or a group frozen as a whole (nobody in it moves or has arrived to make room).
 ISOLATION_RADII = 6.0
 
 
@@ -166,7 +165,8 @@ class Recorder:
         self._least_clearance = least_clearance
         #: The true coverage cost at the start positions (the normaliser of ``cost_normalized``).
         self.initial_cost = float(initial_cost)
-        self._stall_distance = stall_distance  # net displacement over STALL_WINDOW steps
+        #: A stall's net displacement over STALL_WINDOW steps.
+        self.stall_distance = stall_distance
         self._arrival = arrival
         self._window: list[np.ndarray] = []
         self._pending_goals: list[np.ndarray] = []  # of the last steps of positions, not counted
@@ -285,8 +285,9 @@ class Recorder:
         """The clearances and stalled robots of the steps recorded since the last flush, in
         their order: the stalled ones are not at their goal, moved less than
         :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last :data:`STALL_WINDOW`
-        steps of the iteration and have nobody near, or are in a standstill of the swarm (every
-        robot not at its goal moved as little). The least obstacle clearance of each of these
+        steps of the iteration, and have nobody within :data:`ISOLATION_RADII` radii who is not
+        stalled too: nobody near, or a group frozen as a whole (a group held back by a robot
+        that moves or has arrived is not stalled). The least obstacle clearance of each of these
         steps comes from one call and their robot distances from one pass over all pairs (per
         step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
         than in search); each value is the one a query of its step alone gives."""
@@ -307,13 +308,21 @@ class Recorder:
             k = judged - first
             moved = seq[judged] - seq[judged - STALL_WINDOW]
             to_goal = steps[k] - goals[k]
-            still = _length(moved) < self._stall_distance
+            still = _length(moved) < self.stall_distance
             short = _length(to_goal) >= self._arrival
-            # held back by obstacles alone (nobody near), or a standstill of the whole swarm:
-            # every robot short of its goal is still (nobody moves who could make room)
-            frozen = ~np.any(short & ~still, axis=1)
-            alone = near[k] > ISOLATION_RADII * self.radius
-            stalled = still & short & (alone | frozen[:, None])
+            stalled = still & short
+            reach = ISOLATION_RADII * self.radius
+            # a stalled robot with robots near: stalled if they all are (a frozen group)
+            for a in np.flatnonzero(np.any(stalled & (near[k] <= reach), axis=1)):
+                p = steps[k[a]]
+                d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+                np.fill_diagonal(d, np.inf)
+                close = d <= reach
+                while True:  # until every robot near a stalled one is stalled (at most n passes)
+                    kept = stalled[a] & ~np.any(close & ~stalled[a][None, :], axis=1)
+                    if np.array_equal(kept, stalled[a]):
+                        break
+                    stalled[a] = kept
             count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count

@@ -50,7 +50,14 @@ from ._kernels import (
     hrvo_select,
     navigate_step,
 )
-from .safety import MARGIN_REL, MAX_SWEEPS, _dot2, safe_velocities, safety_margin
+from .safety import (
+    MARGIN_REL,
+    MAX_SWEEPS,
+    _dot2,
+    frame_margin_rel,
+    safe_velocities,
+    safety_margin,
+)
 
 __all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
 
@@ -164,6 +171,14 @@ class HRVONavigator:
         With ``None`` a goal lying in front of an obstacle or a parked robot (inside its
         cone) is only reached by detours; a finite horizon lets robots drive up to it. The
         circle benchmark runs best with ``None`` (it is tuned for it).
+    origin:
+        ``(x0, y0)`` or ``None``. When given, ``obstacles``, ``segments`` and ``domain`` are in
+        world coordinates and the navigator works relative to ``origin``: it keeps them
+        translated by ``-origin`` (:attr:`obstacles`, :attr:`segments` and :attr:`domain` hold
+        them so), and :meth:`step` takes positions relative to ``origin``. Far from 0 (a domain
+        at ``1e8``) world coordinates are spaced ``1.5e-8`` apart, while positions relative to
+        the domain's corner keep their precision; the safety margin is then raised to cover the
+        rounding to world coordinates (:func:`~swarmcov.navigation.safety.frame_margin_rel`).
     """
 
     def __init__(
@@ -182,6 +197,7 @@ class HRVONavigator:
         samples: int = 128,
         time_horizon: float | None = None,
         time_horizon_obstacles: float | None = None,
+        origin: Any = None,
     ) -> None:
         self.radius = _positive("radius", radius)
         self.clearance = _positive("clearance", clearance, allow_zero=True)
@@ -235,6 +251,10 @@ class HRVONavigator:
             else _positive("time_horizon_obstacles", time_horizon_obstacles)
         )
         self._samples = fallback_samples(self.samples)
+        self.origin: np.ndarray | None = None
+        self._margin_rel = MARGIN_REL
+        if origin is not None:
+            self._to_frame(origin)
         self._dom_arr = np.zeros(4) if self.domain is None else np.array(self.domain)
         self._tau_r = math.inf if self.time_horizon is None else self.time_horizon
         self._tau_o = (
@@ -243,6 +263,27 @@ class HRVONavigator:
         self._dist = math.inf if self.neighbor_distance is None else self.neighbor_distance
         self._kmax = -1 if self.max_neighbors is None else self.max_neighbors
         self.fallback_count_ = 0
+
+    def _to_frame(self, origin: Any) -> None:
+        """Keep the obstacles, segments and domain relative to ``origin`` (see the class)."""
+        o = np.asarray(origin, dtype=float)
+        if o.shape != (2,) or not np.all(np.isfinite(o)):
+            raise ConfigError(f"origin: must be a finite [x, y], got {origin!r}")
+        world_scale = float(np.max(np.abs(o)))
+        obs = self.obstacles.copy()
+        obs[:, :2] -= o
+        seg = self.segments.copy()
+        seg[:, 0:2] -= o
+        seg[:, 2:4] -= o
+        self.obstacles, self.segments = obs, seg
+        local: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        if self.domain is not None:
+            world_scale = max(world_scale, *(abs(x) for x in self.domain))
+            x0, x1, y0, y1 = self.domain
+            ox, oy = float(o[0]), float(o[1])
+            local = self.domain = (x0 - ox, x1 - ox, y0 - oy, y1 - oy)
+        self._margin_rel = frame_margin_rel(self.radius, local, world_scale)
+        self.origin = o
 
     # ----------------------------------------------------------------- neighbours
     def _neighbors(self, tree: cKDTree, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -280,8 +321,9 @@ class HRVONavigator:
         return p, _as_points("velocities", velocities, n), _as_points("preferred", preferred, n)
 
     def step(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
-        """New velocities ``(n, 2)`` for robots at ``positions`` ``(n, 2)`` moving at
-        ``velocities`` ``(n, 2)`` and wishing ``preferred`` ``(n, 2)``.
+        """New velocities ``(n, 2)`` for robots at ``positions`` ``(n, 2)`` (relative to
+        :attr:`origin` when it is set) moving at ``velocities`` ``(n, 2)`` and wishing
+        ``preferred`` ``(n, 2)``.
 
         If ``positions`` is a safe state, ``positions + dt * result`` is safe too and every
         result speed is at most ``v_max``. One compiled call does the whole step (grid
@@ -305,7 +347,7 @@ class HRVONavigator:
             self.radius,
             self.clearance,
             _PAD_MARGINS,
-            MARGIN_REL,
+            self._margin_rel,
             self.v_max,
             self.dt,
             self.w,
@@ -345,7 +387,7 @@ class HRVONavigator:
             self.domain is not None,
             self.radius,
             self.clearance,
-            _PAD_MARGINS * safety_margin(p, self.radius, self.domain),
+            _PAD_MARGINS * safety_margin(p, self.radius, self.domain, self._margin_rel),
             self.v_max,
             self.dt,
             self.w,
@@ -365,6 +407,7 @@ class HRVONavigator:
             domain=self.domain,
             tree=tree,
             segments=self.segments,
+            margin_rel=self._margin_rel,
         )
 
 

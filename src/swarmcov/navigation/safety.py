@@ -9,7 +9,9 @@ constraint is violated. Zero velocity is always safe, so a solution exists; the 
 only shrinks fractions and ends by stopping robots of pairs that do not settle.
 
 Constraints are kept with a tiny margin ``m`` (``MARGIN_REL`` times the coordinate scale) so
-that rounding in ``p + dt v`` cannot push a clearance below zero; a pair or obstacle already
+that rounding in ``p + dt v`` cannot push a clearance below zero (a navigator working relative to
+an origin far from 0 raises the relative margin with :func:`frame_margin_rel`, so that rounding
+its positions to world coordinates cannot either); a pair or obstacle already
 closer than ``threshold + m`` keeps its current distance as threshold (it may move apart or
 slide, never closer).
 """
@@ -22,8 +24,10 @@ from scipy.spatial import cKDTree
 from ._kernels import _CONTACT_SLACK, compile_kernel, scale_pairs
 
 __all__ = [
+    "COORD_ULPS",
     "MARGIN_REL",
     "MAX_SWEEPS",
+    "frame_margin_rel",
     "safe_velocities",
     "safety_margin",
     "segment_fractions",
@@ -32,21 +36,40 @@ __all__ = [
 
 MARGIN_REL = 1e-9
 MAX_SWEEPS = 64
+#: A navigator working relative to an origin keeps a margin of at least this many float64
+#: spacings (``np.spacing``) of the world's largest coordinate: the positions it returns are
+#: rounded to world coordinates (at most half a spacing per coordinate, so at most 1.5
+#: spacings of any distance), and the clearances recorded from them are computed there too.
+COORD_ULPS = 64.0
 
 
 def safety_margin(
     positions: np.ndarray,
     radius: float,
     domain: tuple[float, float, float, float] | None = None,
+    rel: float = MARGIN_REL,
 ) -> float:
-    """The numerical margin kept on top of every hard constraint: ``MARGIN_REL`` times the
-    world's scale, the largest of ``radius``, the coordinates ``|p|`` of ``positions``
-    ``(n, 2)`` and the domain's bounds ``|x|, |y|`` (a length: a power-of-two scaled world
-    has the margin scaled alike, bit for bit)."""
+    """The numerical margin kept on top of every hard constraint: ``rel`` (``MARGIN_REL``)
+    times the world's scale, the largest of ``radius``, the coordinates ``|p|`` of
+    ``positions`` ``(n, 2)`` and the domain's bounds ``|x|, |y|`` (a length: a power-of-two
+    scaled world has the margin scaled alike, bit for bit)."""
     scale = max(radius, float(np.max(np.abs(positions))) if positions.size else 0.0)
     if domain is not None:
         scale = max(scale, *(abs(float(x)) for x in domain))
-    return MARGIN_REL * scale
+    return rel * scale
+
+
+def frame_margin_rel(
+    radius: float, domain: tuple[float, float, float, float], world_scale: float
+) -> float:
+    """The relative margin of a navigator whose coordinates are relative to an origin:
+    ``MARGIN_REL``, or more where :data:`COORD_ULPS` spacings of ``world_scale`` (the largest
+    ``|x|, |y|`` of the domain in world coordinates) are more than ``MARGIN_REL`` times the
+    scale of :func:`safety_margin` in the navigator's coordinates (``radius`` and the
+    ``domain`` there, which holds every position). With the origin at 0 both scales are one
+    and the margin is ``MARGIN_REL``'s."""
+    local = max(float(radius), *(abs(float(x)) for x in domain))
+    return max(MARGIN_REL, COORD_ULPS * float(np.spacing(float(world_scale))) / local)
 
 
 def _dot2(u: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -147,19 +170,21 @@ def safe_velocities(
     domain: tuple[float, float, float, float] | None,
     tree: cKDTree | None = None,
     segments: np.ndarray | None = None,
+    margin_rel: float = MARGIN_REL,
 ) -> np.ndarray:
     """Scale ``velocities`` ``(n, 2)`` so that the step ``positions + dt * v`` stays safe.
 
     ``positions`` must be a safe state; ``obstacles`` are circles ``(m, 3)``, ``segments``
-    obstacle edges ``(ms, 4)``. Returns new ``(n, 2)`` velocities, each a non-negative
-    multiple (at most 1) of the proposed one.
+    obstacle edges ``(ms, 4)``; ``margin_rel`` the relative margin of :func:`safety_margin`.
+    Returns new ``(n, 2)`` velocities, each a non-negative multiple (at most 1) of the
+    proposed one.
     """
     p = np.ascontiguousarray(positions, dtype=float)
     v = np.ascontiguousarray(velocities, dtype=float)
     n = len(p)
     if n == 0:
         return v.copy()
-    margin = safety_margin(p, radius, domain)
+    margin = safety_margin(p, radius, domain, margin_rel)
     disp = dt * v
     alpha = static_fractions(p, disp, radius, obstacles, domain, margin, segments)
     if n > 1:
