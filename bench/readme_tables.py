@@ -717,6 +717,55 @@ def cc32_ranking(src: Sources) -> str:
     return markdown(header, rows)
 
 
+CROSSCHECK = Path("docs/benchmark/cc32/crosscheck.csv")
+#: The cross-check's columns as docs/benchmark.md heads them (``*``: swarmcov's own measure).
+_CROSSCHECK_TITLES = {
+    "world": "world", "start_cc": "start (CC)", "swarmcov": "swarmcov", "online": "online",
+    "online_20": "on-20", "cc": "CC ClairvoyantCVT", "ratio": "ratio", "online_ratio": "on/CC",
+    "swarmcov_own": "swarmcov*", "cc_own": "CC*", "cc_h20": "CC-h20", "lloyd30_own": "L30*",
+    "lloyd_fixed_own": "Lfix*", "near_optimal": "NO", "restarts": "R",
+}  # fmt: skip
+
+
+def _crosscheck_rows(src: Sources) -> list[dict[str, str]]:
+    import csv
+
+    path = src.root / CROSSCHECK
+    if not path.is_file():
+        raise DataError(
+            f"{CROSSCHECK} is missing: run python bench/bench_cc_crosscheck.py --benchmark DIR "
+            f"--csv {CROSSCHECK}"
+        )
+    src.used.add(str(CROSSCHECK))
+    with open(path, encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def crosscheck(src: Sources) -> str:
+    """The cross-check table (the timing column ``cc_s`` left out)."""
+    rows = _crosscheck_rows(src)
+    columns = [c for c in rows[0] if c != "cc_s"]
+
+    def cell(column: str, value: str) -> str:
+        if column == "world":
+            return value
+        if value == "":
+            return "-"
+        x = float(value)
+        if column == "start_cc":
+            return f"{x:.4e}"
+        return f"{x:.3f}" if column.endswith("ratio") else f"{x:.4f}"
+
+    body = [[cell(c, r[c]) for c in columns] for r in rows]
+    return markdown([_CROSSCHECK_TITLES.get(c, c) for c in columns], body)
+
+
+def crosscheck_ratio(src: Sources) -> str:
+    """The largest excess of the oracle over ClairvoyantCVT, in percent."""
+    ratios = [float(r["ratio"]) for r in _crosscheck_rows(src)]
+    return f"{100 * (max(ratios) - 1):.1f}%"
+
+
 #: The controllers that estimate the field with the GP (``cc32``).
 _GP_CONTROLLERS = ("explore_then_exploit", "todescato2017", "prabowo2019", "ucb", "lloyd")
 
@@ -786,6 +835,8 @@ REGIONS: dict[str, tuple[Callable[[Sources], str], str]] = {
     "cc32-oracle-won": (cc32_oracle_won, f"{CC32} (else its report.md)"),
     "cc32-gp-beat-cvt": (cc32_gp_beat_cvt, f"{CC32} (else its report.md)"),
     "no-collision": (no_collision, f"{CC32}, {PAPER} (else their report.md)"),
+    "crosscheck": (crosscheck, str(CROSSCHECK)),
+    "crosscheck-ratio": (crosscheck_ratio, str(CROSSCHECK)),
     "ranking": (ranking_readme, f"{CC32}, {PAPER} (else their report.md)"),
     "paper-worlds": (paper_worlds, f"{PAPER} (else its report.md)"),
     "paper-ranking": (paper_ranking, f"{PAPER} (else its report.md)"),

@@ -62,8 +62,8 @@ def _copy_tree(tmp_path: Path) -> Path:
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / name, tmp_path / name)
     shutil.copytree(ROOT / gen.RESULTS, tmp_path / gen.RESULTS)
-    for data in (gen.PAPER, gen.CC32):  # the benchmark data, and its report
-        for path in (data, data.parent / "report.md"):
+    for data in (gen.PAPER, gen.CC32):  # the benchmark data, its report and cross-check
+        for path in (data, data.parent / "report.md", data.parent / "crosscheck.csv"):
             if (ROOT / path).is_file():
                 (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy(ROOT / path, tmp_path / path)
