@@ -209,3 +209,78 @@ def test_random_polygon_worlds_without_stalls(seed):
     clearance = result.world.obstacle_clearance(p) - config.robots.radius
     assert clearance.min() >= -1e-12
     assert result.collisions == 0
+
+
+# ------------------------------------------------ a waypoint passed, then lost behind a wall
+class _PassedDoor:
+    """A* routes, except that each iteration's first plan is the bare goal: the route of a
+    robot that saw its goal past the door, passed the door's waypoint and was then pushed back
+    behind the wall (in the office, by the robots coming the other way)."""
+
+    def __init__(self, planner):
+        self._planner, self._first = planner, True
+
+    def __getattr__(self, name):
+        return getattr(self._planner, name)
+
+    def plan_many(self, starts, goals):
+        if self._first:
+            self._first = False
+            return [np.asarray(g, dtype=float).reshape(1, 2) for g in goals]
+        return self._planner.plan_many(starts, goals)
+
+
+class _GoalAbove:
+    """Every robot's goal is (1, 3), above the wall."""
+
+    def decide(self, observation, rng):
+        from swarmcov.controllers import Decision
+
+        n = observation.n
+        return Decision(goals=np.tile([1.0, 3.0], (n, 1)), explore=np.zeros(n, dtype=bool))
+
+
+@pytest.fixture()
+def door_world():
+    from swarmcov.builtins import _astar
+
+    swarmcov.register("planner", "passed-door", lambda c, w: _PassedDoor(_astar(c, w)))
+    swarmcov.register("controller", "goal-above", lambda c, w, p: _GoalAbove())
+    yield swarmcov.apply_overrides(
+        swarmcov.load_scenario("scenario1"),
+        [
+            "world.domain=[0.0, 4.0, 0.0, 4.0]",
+            "world.spacing=0.1",
+            "world.obstacles=[]",
+            "world.rectangles=[[0.0, 1.9, 3.0, 2.1]]",  # a wall, and a door at x = 3 .. 4
+            "field.bumps=[[1.0, 3.0, 10.0]]",
+            "field.scale=0.5",
+            "robots.count=1",
+            "robots.radius=0.1",
+            "robots.clearance=0.05",
+            "robots.start='positions'",
+            "robots.positions=[[1.0, 1.0]]",
+            "navigation.v_max=0.5",
+            "navigation.timeout=30.0",
+            "planning.method='passed-door'",
+            "controller.name='goal-above'",
+            "iterations=1",
+        ],
+    )
+    swarmcov.registry.unregister("planner", "passed-door")
+    swarmcov.registry.unregister("controller", "goal-above")
+
+
+def test_robot_behind_the_wall_from_its_waypoint_is_rerouted(door_world):
+    """A robot whose current waypoint lies behind a wall (straight toward it, it presses
+    against the wall) gets a new route from where it stands, through the door, and arrives:
+    no stalled step (the office's 222 stalled robot-steps, robots 16, seed 0, came so)."""
+    result = swarmcov.run(door_world, seed=0)
+    end = result.positions[-1, 0]
+    assert np.linalg.norm(end - [1.0, 3.0]) < door_world.navigation.delta
+    assert int(np.sum(result.metrics["stalled_steps"])) == 0
+    assert result.collisions == 0
+    # it went through the door (x >= 3), not through the wall
+    crossing = result.positions[:, 0]
+    at_wall = np.abs(crossing[:, 1] - 2.0) < 0.1 + 0.1
+    assert np.all(crossing[at_wall, 0] > 3.0)

@@ -37,7 +37,7 @@ from ..controllers import Observation
 from ..errors import ConfigError
 from ..estimation import resolve_method
 from ..partition import coverage_cost
-from ..planning import PaddedRoutes
+from ..planning import PaddedRoutes, segment_clear
 from ..record import METRIC_COLUMNS, Result, provenance
 from ..seeds import check_seed
 from ..sensing import Measurements
@@ -52,6 +52,9 @@ __all__ = ["Mission", "Space", "build_world", "run", "start_positions"]
 ProgressCallback = Callable[[int, int, dict[str, float]], None]
 
 _BLAS: list[ThreadpoolController] = []
+
+#: Navigation steps between two looks for robots held behind an obstacle (:meth:`_reroute`).
+REROUTE_STEPS = STALL_WINDOW // 4
 
 
 def _one_blas_thread():
@@ -432,6 +435,7 @@ class Mission:
         budget = mc.time_limit_s
         cost_every = self.config.metrics.cost_every_steps
         origin, local = self._frame()
+        mark = s.positions  # the positions REROUTE_STEPS steps ago, for _reroute
         for step in range(1, steps + 1):
             targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
@@ -458,6 +462,9 @@ class Mission:
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
             s.arrived = np.linalg.norm(s.positions - s.goals, axis=1) < nc.delta
+            if step % REROUTE_STEPS == 0:
+                padded, route_index = self._reroute(padded, route_index, mark)
+                mark = s.positions
             if self.strategy.iteration_over(s.arrived, step):
                 break
             if budget is not None and s.time_s >= budget:
@@ -472,6 +479,39 @@ class Mission:
             raw_centroids=np.asarray(s.raw_centroids),
             moved=np.asarray(s.moved),
         )
+
+    def _reroute(
+        self, padded: PaddedRoutes, index: np.ndarray, mark: np.ndarray
+    ) -> tuple[PaddedRoutes, np.ndarray]:
+        """New routes, from where they stand, for the robots that are short of their goal, have
+        moved less than a stall's speed since ``mark`` (:data:`REROUTE_STEPS` steps ago) and no
+        longer see their current waypoint: the segment to it passes closer than a radius to
+        an obstacle. A route's waypoint is passed once the next one is in sight; a robot then
+        pushed back (by the robots it avoids) behind the obstacle it had seen past would press
+        against it forever, toward a waypoint it can no longer reach straight. Checked every
+        quarter of the stall window, a robot so held is on its way again before it would count
+        as stalled."""
+        s = self._state
+        slow = self.recorder.stall_distance * (REROUTE_STEPS / STALL_WINDOW)
+        still = ~s.arrived & (np.linalg.norm(s.positions - mark, axis=1) < slow)
+        rows = np.flatnonzero(still)
+        if not len(rows):
+            return padded, index
+        radius = self.config.robots.radius
+        seen = segment_clear(
+            s.positions[rows], padded.targets(index)[rows], self.world.obstacle_set, radius
+        )
+        lost = rows[~seen]
+        if not len(lost):
+            return padded, index
+        routes = list(s.routes)
+        new = self.planner.plan_many(s.positions[lost], s.goals[lost])
+        for k, route in zip(lost, new, strict=True):
+            routes[k] = route
+        s.routes = tuple(routes)
+        index = index.copy()
+        index[lost] = 0
+        return PaddedRoutes(s.routes), index
 
     def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
         """The navigator's origin (``None``: it takes world coordinates) and the positions
