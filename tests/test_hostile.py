@@ -786,6 +786,46 @@ def _not_a_scheduler(kind: str) -> Callable[[Ctx], None]:
     return setup
 
 
+def _png_header(width: int, height: int) -> bytes:
+    """A PNG whose header (IHDR, CRCs right) claims ``width x height`` 8-bit gray pixels and
+    whose data holds almost none of them."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(kind + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", crc)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    data = chunk(b"IDAT", zlib.compress(bytes(100)))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + data + chunk(b"IEND", b"")
+
+
+def _npy_header(shape: tuple[int, ...]) -> bytes:
+    import io
+
+    import numpy as np
+
+    fh = io.BytesIO()
+    header = {"descr": "<f8", "fortran_order": False, "shape": shape}
+    np.lib.format.write_array_header_1_0(fh, header)
+    return fh.getvalue() + bytes(64)
+
+
+def _map(image: bytes, suffix: str = ".pgm") -> Callable[[Ctx], None]:
+    yaml = f"image: map{suffix}\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
+    return _all(_write(f"map{suffix}", image), _write("floor.yaml", yaml))
+
+
+def _raster(name: str, data: bytes) -> Callable[[Ctx], None]:
+    scenario = f'name = "r"\n[field]\nkind = "raster"\nfile = "{name}"\n'
+    return _all(_write(name, data), _write("r.toml", scenario))
+
+
+def _memory_limit(nbytes: str) -> Callable[[Ctx], None]:
+    return lambda ctx: ctx.monkeypatch.setenv("SWARMCOV_MEMORY_LIMIT", nbytes)
+
+
 _SWEEP_AT = ("sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--no-snapshot", "--quiet")
 _NO_ANSWER = r"^swarmcov: error: --scheduler: no Dask scheduler answered at tcp://127\.0\.0\.1:\d+ "
 _NOT_ADDRESS = r" is not a scheduler address; give tcp://HOST:PORT \(or tls://, ws://, wss://, or "
@@ -828,6 +868,35 @@ ROWS += [
     Row("reproduce-scheduler-notaurl", "r3.6",
         ("reproduce", "--quick", "--out", "{tmp}/out", "--quiet", "--scheduler", "a b:1"), 2,
         r"^swarmcov: error: --scheduler: 'a b:1'" + _NOT_ADDRESS, _no_sweep),
+    # 7. decompression bombs: the header's size against the memory limit before decoding
+    Row("run-map-pgm-bomb", "r3.7",
+        ("run", "--set", "world.map={tmp}/floor.yaml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: world\.map: \S+floor\.yaml: image \S+map\.pgm: its header claims "
+        r"more than 178956970 pixels, more than swarmcov decodes \(a damaged file, or a "
+        r"decompression bomb\)$", _all(_no_mission, _map(b"P5\n20000 20000\n255\n" + bytes(99)))),
+    Row("run-map-png-bomb", "r3.7",
+        ("run", "--set", "world.map={tmp}/floor.yaml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: world\.map: \S+floor\.yaml: image \S+map\.png: its header claims "
+        r"more than", _all(_no_mission, _map(_png_header(20000, 20000), ".png"))),
+    Row("run-map-pgm-over-memory-limit", "r3.7",
+        ("run", "--set", "world.map={tmp}/floor.yaml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: world\.map: \S+floor\.yaml: image \S+map\.pgm of 3000 x 3000 "
+        r"pixels: reading it needs about 412\.0 MiB of memory, more than the limit of 95\.4 MiB "
+        r"\(SWARMCOV_MEMORY_LIMIT\)$",
+        _all(_no_mission, _memory_limit("1e8"), _map(b"P5\n3000 3000\n255\n" + bytes(99)))),
+    Row("run-raster-png-bomb", "r3.7", ("run", "{tmp}/r.toml", "--quiet", "--out", "{tmp}/out"),
+        2, r"^swarmcov: error: field\.file: image \S+big\.png: its header claims more than "
+        r"178956970 pixels", _raster("big.png", _png_header(20000, 20000))),
+    Row("run-raster-png-over-memory-limit", "r3.7",
+        ("run", "{tmp}/r.toml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: field\.file: image \S+big\.png of 3000 x 3000 pixels: reading it "
+        r"needs about 412\.0 MiB of memory, more than the limit of 95\.4 MiB",
+        _all(_memory_limit("1e8"), _raster("big.png", _png_header(3000, 3000)))),
+    Row("run-raster-npy-header-huge", "r3.7",
+        ("run", "{tmp}/r.toml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: field\.file: \S+big\.npy: an array of 200000 x 200000: reading it "
+        r"needs about 894\.1 GiB of memory, more than the limit of",
+        _raster("big.npy", _npy_header((200000, 200000)))),
 ]  # fmt: skip
 
 

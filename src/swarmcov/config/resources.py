@@ -8,13 +8,26 @@ change. The mission and the sweep call it before they start.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError
 from .model import Config
 
-__all__ = ["MEMORY_LIMIT_ENV", "estimate_memory", "memory_limit", "check_resources"]
+__all__ = [
+    "IMAGE_BYTES_PER_PIXEL",
+    "MEMORY_LIMIT_ENV",
+    "check_decoded",
+    "check_resources",
+    "estimate_memory",
+    "memory_limit",
+    "open_image",
+]
 
 MEMORY_LIMIT_ENV = "SWARMCOV_MEMORY_LIMIT"
 """Environment variable: the memory limit of one mission in bytes (e.g. ``8e9``)."""
@@ -168,6 +181,58 @@ def _size(nbytes: float) -> str:
     raise AssertionError  # pragma: no cover
 
 
+def _limit_source() -> str:
+    if os.environ.get(MEMORY_LIMIT_ENV, "").strip():
+        return MEMORY_LIMIT_ENV
+    return f"{PHYSICAL_FRACTION:.0%} of physical memory; {MEMORY_LIMIT_ENV} sets it"
+
+
+def check_decoded(nbytes: int, what: str, limit: int | None = None) -> None:
+    """Raise :class:`ConfigError` when reading an input file would take ``nbytes`` of memory,
+    more than ``limit`` (default :func:`memory_limit`); ``what`` names the key and the file and
+    says what its header claims (``world.map: m.yaml: image m.pgm of 20000 x 20000 pixels``)."""
+    if limit is None:
+        limit = memory_limit()
+    if limit is not None and nbytes > limit:
+        raise ConfigError(
+            f"{what}: reading it needs about {_size(nbytes)} of memory, more than the limit of "
+            f"{_size(limit)} ({_limit_source()})"
+        )
+
+
+IMAGE_BYTES_PER_PIXEL = 48
+"""Memory a decoded image takes per pixel, at most: Pillow's pixels (up to 4 bytes), their
+floating-point copy (up to 4 channels of 8 bytes) and the channels' average (8 bytes)."""
+
+
+@contextlib.contextmanager
+def open_image(path: Path, where: str) -> Iterator[Any]:
+    """The image at ``path`` opened by Pillow, its header read and nothing decoded yet, once
+    :func:`check_decoded` has passed for its width and height (:data:`IMAGE_BYTES_PER_PIXEL`
+    a pixel). A header that claims more pixels than Pillow decodes at all (its decompression-
+    bomb limit, about 179 million) is refused as well, in one line naming ``where``. Errors of
+    the file itself (missing, not an image) propagate as Pillow raises them."""
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():  # the size is checked here, not warned about
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(path)
+    except Image.DecompressionBombError:
+        limit = 2 * (Image.MAX_IMAGE_PIXELS or 0)
+        raise ConfigError(
+            f"{where}: image {path}: its header claims more than {limit} pixels, more than "
+            "swarmcov decodes (a damaged file, or a decompression bomb)"
+        ) from None
+    with img:
+        width, height = img.size
+        check_decoded(
+            width * height * IMAGE_BYTES_PER_PIXEL,
+            f"{where}: image {path} of {width} x {height} pixels",
+        )
+        yield img
+
+
 def check_resources(config: Config, limit: int | None = None) -> dict[str, int]:
     """Raise :class:`ConfigError` when :func:`estimate_memory` exceeds ``limit`` bytes
     (default :func:`memory_limit`); returns the estimate."""
@@ -182,11 +247,7 @@ def check_resources(config: Config, limit: int | None = None) -> dict[str, int]:
             hint = _HINTS["estimator_grid"]
         if name == "estimator" and config.estimation.method == "grid":
             hint = _HINTS["estimator_basis"]
-        where = (
-            f"{MEMORY_LIMIT_ENV}"
-            if os.environ.get(MEMORY_LIMIT_ENV, "").strip()
-            else f"{PHYSICAL_FRACTION:.0%} of physical memory; {MEMORY_LIMIT_ENV} sets it"
-        )
+        where = _limit_source()
         raise ConfigError(
             f"{hint.split(' ')[0].rstrip(',')}: the run needs about {_size(total)} of memory, more "
             f"than the limit of {_size(limit)} ({where}); the largest part is the {name} "

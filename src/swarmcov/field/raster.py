@@ -48,10 +48,12 @@ _LUMA = np.array([0.299, 0.587, 0.114])
 
 
 def _read_png(path: Path, key: str) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
+    from PIL import UnidentifiedImageError
+
+    from ..config.resources import open_image
 
     try:
-        with Image.open(path) as img:
+        with open_image(path, key) as img:  # its size checked against the memory limit first
             img.load()
             mode = img.mode
             data = np.asarray(img.convert("RGBA") if mode in ("P", "PA") else img)
@@ -66,6 +68,24 @@ def _read_png(path: Path, key: str) -> np.ndarray:
     return values[::-1]  # image row 0 is the top: flip to row 0 = ymin
 
 
+def _check_npy_size(path: Path, key: str) -> None:
+    """The array's size from its header, against the memory limit (its values, their float
+    copy and the finite check: 16 bytes an element beyond its own)."""
+    from ..config.resources import check_decoded
+
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as fh:
+            version = fmt.read_magic(fh)
+            header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _, dtype = header(fh)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{key}: cannot read {path} as a .npy array: {exc}") from None
+    count = int(np.prod(shape, dtype=object))
+    shown = " x ".join(str(n) for n in shape)
+    check_decoded(count * (dtype.itemsize + 16), f"{key}: {path}: an array of {shown}")
+
+
 def read_raster(path: str | Path, key: str = "field.file") -> np.ndarray:
     """The grid of ``path`` as ``(rows, cols)`` floats with row 0 at ``ymin`` (a PNG is flipped,
     see the module docstring); errors are one-line ConfigError naming ``key``."""
@@ -78,6 +98,7 @@ def read_raster(path: str | Path, key: str = "field.file") -> np.ndarray:
     if suffix == ".png":
         values = _read_png(p, key)
     elif suffix == ".npy":
+        _check_npy_size(p, key)
         try:
             values = np.load(p, allow_pickle=False)
         except (OSError, ValueError) as exc:
