@@ -4,7 +4,8 @@ Worlds are drawn with numpy from a seeded generator: the domain, 0-6 circular ob
 robot count, radius and clearance, the start centre, the strategy, the neighbour limits and the
 mission seed. A draw whose start packing fails (``ConfigError``) is skipped. Missions run
 through :func:`swarmcov.run` until the time budget is spent (``SWARMCOV_FUZZ_SECONDS``, default
-180 s for the missions and their checks; at least :data:`MIN_RUNS` missions), each saved with
+60 s for the missions and their checks, so that the suite keeps to 5 minutes on 2 cores; set it
+higher for a longer soak; at least :data:`MIN_RUNS` missions), each saved with
 ``result.save``; every check below reads ``trajectory.npz`` and ``summary.json`` back and
 recomputes its quantity with numpy:
 
@@ -35,10 +36,11 @@ import swarmcov
 from swarmcov.errors import ConfigError
 from swarmcov.planning import PaddedRoutes, advance
 
-pytestmark = pytest.mark.slow
+# one worker runs the module under pytest-xdist: the missions are drawn once, in a module fixture
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("fuzz")]
 
 BUDGET_ENV = "SWARMCOV_FUZZ_SECONDS"
-BUDGET_S = 180.0
+BUDGET_S = 60.0
 MIN_RUNS = 5
 TOL = 1e-9
 """Rounding allowed below a hard clearance (coordinates are O(1))."""
