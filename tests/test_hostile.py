@@ -711,6 +711,90 @@ ROWS += [
 ]  # fmt: skip
 
 
+_PRISTINE: dict[int, Path] = {}
+
+
+def _pristine(seed: int) -> Path:
+    """A finished run of Scenario 1 (2 iterations) with this seed, made once per process."""
+    if seed not in _PRISTINE:
+        import atexit
+
+        from swarmcov.config import apply_overrides
+        from swarmcov.scenarios import load_scenario
+
+        base = Path(tempfile.mkdtemp(prefix="swarmcov-hostile-runs-"))
+        atexit.register(shutil.rmtree, base, True)
+        config = apply_overrides(load_scenario("scenario1"), ["iterations=2", FAST[3]])
+        _PRISTINE[seed] = swarmcov.run(config, seed=seed).save(base / "run", snapshot=False)
+    return _PRISTINE[seed]
+
+
+def _run_damaged(name: str, member: str = "", index: Any = (), value: Any = None,
+                 other: bool = False) -> Callable[[Ctx], None]:  # fmt: skip
+    """{tmp}/run: a copy of a finished run with one value of ``name`` set (an npz member), or
+    ``name`` replaced by the file of a run of another seed (``other``)."""
+
+    def setup(ctx: Ctx) -> None:
+        import numpy as np
+
+        from swarmcov.record import npz_bytes
+        from swarmcov.record.reader import read_npz
+
+        shutil.copytree(_pristine(0), ctx.tmp / "run")
+        path = ctx.tmp / "run" / name
+        if other:
+            path.write_bytes((_pristine(1) / name).read_bytes())
+            return
+        arrays = read_npz(path)
+        a = np.array(arrays[member])
+        a[index] = value
+        path.write_bytes(npz_bytes(**{**arrays, member: a}))
+
+    return setup
+
+
+def _nothing_drawn(ctx: Ctx) -> None:
+    drawn = [p.name for p in ctx.tmp.iterdir() if p.name not in ("run", "out")]
+    assert drawn == [] and not (ctx.tmp / "run" / "figures").exists(), drawn
+
+
+_VIEW = ("view", "{tmp}/run", "--out", "{tmp}/page.html", "--quiet")
+_PLOT = ("plot", "{tmp}/run", "--out", "{tmp}/out", "--quiet")
+_ANIMATE = ("animate", "{tmp}/run", "--out", "{tmp}/run.gif", "--quiet")
+_ITERATION = (r"^swarmcov: error: \S+/run/trajectory\.npz: iteration\[\d+\] is 1000000000000, "
+              r"not an iteration of metrics\.csv \(0 \.\. 2\)$")  # fmt: skip
+_POSITION = (r"^swarmcov: error: \S+/run/trajectory\.npz: positions\[2, 1\] is \[1e\+300, \S+\], "
+             r"outside the domain \[0\.0, 1\.0, 0\.0, 1\.0\]$")  # fmt: skip
+_LABEL = (r"^swarmcov: error: \S+/run/history\.npz: labels\[1, 2, 3\] is 1000, not a robot index "
+          r"or -1 \(-1 \.\. 7\)$")  # fmt: skip
+
+ROWS += [
+    # 16. damaged values in a run directory, files of another run: every reader refuses them
+    Row("view-iteration-1e12", "r3.16", _VIEW, 2, _ITERATION,
+        _run_damaged("trajectory.npz", "iteration", -1, 10**12), _nothing_drawn),
+    Row("plot-iteration-1e12", "r3.16", _PLOT, 2, _ITERATION,
+        _run_damaged("trajectory.npz", "iteration", -1, 10**12), _nothing_drawn),
+    Row("plot-positions-1e300", "r3.16", _PLOT, 2, _POSITION,
+        _run_damaged("trajectory.npz", "positions", (2, 1, 0), 1e300), _nothing_drawn),
+    Row("animate-positions-1e300", "r3.16", _ANIMATE, 2, _POSITION,
+        _run_damaged("trajectory.npz", "positions", (2, 1, 0), 1e300), _nothing_drawn),
+    Row("view-labels-1000", "r3.16", _VIEW, 2, _LABEL,
+        _run_damaged("history.npz", "labels", (1, 2, 3), 1000), _nothing_drawn),
+    Row("plot-labels-1000", "r3.16", _PLOT, 2, _LABEL,
+        _run_damaged("history.npz", "labels", (1, 2, 3), 1000), _nothing_drawn),
+    Row("animate-labels-1000", "r3.16", _ANIMATE, 2, _LABEL,
+        _run_damaged("history.npz", "labels", (1, 2, 3), 1000), _nothing_drawn),
+    Row("view-measurements-of-another-run", "r3.16", _VIEW, 2,
+        r"^swarmcov: error: \S+/run/measurements\.csv: row \d+ has robot \d+ measure at \S+, \S+ "
+        r"in iteration 2, where trajectory\.npz never has it \(the file is of another run\)$",
+        _run_damaged("measurements.csv", other=True), _nothing_drawn),
+    Row("plot-summary-of-another-run", "r3.16", _PLOT, 2,
+        r"^swarmcov: error: \S+/run/(summary\.json: \w+ is .+, the run's files give .+|"
+        r"config\.toml: seed 0 is not the seed of summary\.json \(1\).*)$",
+        _run_damaged("summary.json", other=True), _nothing_drawn),
+]  # fmt: skip
+
+
 ROWS += [
     # 15. seeds: one range, 0 .. 2**63 - 1, everywhere
     Row("run-seed-2-70", "r3.15", ("run", *FAST, "--seed", str(2**70), "--out", "{tmp}/out"), 2,

@@ -3,6 +3,7 @@
 import json
 import os
 import platform
+import re
 import stat
 from pathlib import Path
 
@@ -267,6 +268,150 @@ def test_not_a_directory(tmp_path):
         load_run(tmp_path / "nothing")
     with pytest.raises(ConfigError, match="not a run directory"):
         load_run(tmp_path)
+
+
+# ------------------------------------------------------- values, and files agreeing
+def _set_member(name, member, index, value):
+    """Damage one value of an npz member."""
+
+    def damage(d):
+        arrays = read_npz(d / name)
+        a = arrays[member].copy()
+        a[index] = value
+        _replace_member(d / name, **{member: a})
+
+    return damage
+
+
+def _set_cell(name, row, column, value):
+    """Damage one cell of a CSV table (``row`` 0 is the first row after the header)."""
+
+    def damage(d):
+        lines = (d / name).read_text().splitlines()
+        header = lines[0].split(",")
+        cells = lines[row + 1].split(",")
+        cells[header.index(column)] = value
+        lines[row + 1] = ",".join(cells)
+        (d / name).write_text("\n".join(lines) + "\n")
+
+    return damage
+
+
+def _set_summary(**changes):
+    def damage(d):
+        data = json.loads((d / "summary.json").read_text())
+        (d / "summary.json").write_text(json.dumps({**data, **changes}))
+
+    return damage
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (_set_member("trajectory.npz", "iteration", -1, 10**12),
+         r"trajectory\.npz: iteration\[\d+\] is 1000000000000, not an iteration of metrics\.csv "
+         r"\(0 \.\. 3\)$"),
+        (_set_member("trajectory.npz", "iteration", 5, 0),
+         r"trajectory\.npz: iteration must be 0 at the start, then 1 \.\. 3 without going back"),
+        (_set_member("trajectory.npz", "iteration", 0, 1), r"iteration must be 0 at the start"),
+        (_set_member("trajectory.npz", "positions", (3, 2, 0), 1e300),
+         r"trajectory\.npz: positions\[3, 2\] is \[1e\+300, .*\], outside the domain "
+         r"\[0\.0, 1\.0, 0\.0, 1\.0\]$"),
+        (_set_member("trajectory.npz", "positions", (3, 2, 1), np.nan),
+         r"trajectory\.npz: positions\[3, 2, 1\] is nan, not a finite number$"),
+        (_set_member("trajectory.npz", "time", 4, -1.0),
+         r"trajectory\.npz: time\[4\] is -1\.0, before time\[3\]$"),
+        (_set_member("trajectory.npz", "goals", (1, 0, 1), -3.0),
+         r"trajectory\.npz: goals\[1, 0\] is .*, outside the domain"),
+        (_set_member("trajectory.npz", "radius", (), 0.5),
+         r"trajectory\.npz: radius is 0\.5, config\.toml gives 0\.02$"),
+        (_set_member("trajectory.npz", "routes", (0, 1), 99.0),
+         r"trajectory\.npz: routes\[:, 1\] \(robot\)\[0\] is 99\.0, not a robot \(0 \.\. 7\)$"),
+        (_set_member("trajectory.npz", "centroids", (0, 0, 0), np.inf),
+         r"trajectory\.npz: centroids\[0, 0, 0\] is inf, not a finite number$"),
+        (_set_member("history.npz", "labels", (1, 3, 4), 1000),
+         r"history\.npz: labels\[1, 3, 4\] is 1000, not a robot index or -1 \(-1 \.\. 7\)$"),
+        (_set_member("history.npz", "generators", (0, 0, 0), 1e300),
+         r"history\.npz: generators\[0, 0\] is \[1e\+300, .*outside the domain"),
+        (_set_member("history.npz", "variance", (0, 1, 1), np.nan),
+         r"history\.npz: variance\[0, 1, 1\] is nan, not a finite number$"),
+        (_set_member("posterior.npz", "mean", (2, 2), np.inf),
+         r"posterior\.npz: mean\[2, 2\] is inf, not a finite number$"),
+        (_set_cell("metrics.csv", 2, "iteration", "7"),
+         r"metrics\.csv: column iteration must number the rows 1 \.\. 3, got \[1, 2, 7\]$"),
+        (_set_cell("metrics.csv", 1, "explorers", "99"),
+         r"metrics\.csv: column explorers row \[1\] is 99, not a count of robots \(0 \.\. 8\)$"),
+        (_set_cell("measurements.csv", 0, "robot", "99"),
+         r"measurements\.csv: column robot row \[0\] is 99\.0, not a robot \(0 \.\. 7\)$"),
+        (_set_cell("measurements.csv", 3, "iteration", "1000"),
+         r"measurements\.csv: column iteration row \[3\] is 1000\.0, not an iteration"),
+        (_set_cell("measurements.csv", 20, "iteration", "1"),
+         r"measurements\.csv: row 21 goes back to iteration 1$"),
+        (_set_cell("measurements.csv", 5, "x", "0.123"),
+         r"measurements\.csv: row 6 has robot 5 measure at \[0\.123, .*\] in iteration 1, where "
+         r"trajectory\.npz never has it \(the file is of another run\)$"),
+        (_set_summary(steps=5),
+         r"trajectory\.npz: \d+ steps, but summary\.json counts 5 steps; the files are of "
+         r"different runs$"),
+        (_set_summary(measurements=3),
+         r"measurements\.csv: 24 rows, but summary\.json counts 3 measurements"),
+        (_set_summary(final_mse=0.5),
+         r"summary\.json: final_mse is 0\.5, the run's files give \d\.\d+"),
+        (_set_summary(scenario="office"),
+         r"summary\.json: scenario is 'office', the run's files give 'scenario1'$"),
+        (_set_summary(robots=9),
+         r"trajectory\.npz: 8 robots, but summary\.json counts 9 robots"),
+    ],
+    ids=lambda v: None if callable(v) else "-".join(re.findall(r"[a-z_]+", v)[:4]),
+)  # fmt: skip
+def test_damaged_values_are_one_config_error_naming_the_file_and_the_value(
+    run_dir, tmp_path, damage, message
+):
+    d = _copy(run_dir, tmp_path)
+    damage(d)
+    with pytest.raises(ConfigError, match=message) as info:
+        load_run(d)
+    assert "\n" not in str(info.value) and str(d) in str(info.value)
+
+
+@pytest.fixture(scope="module")
+def other_run_dir(tmp_path_factory):
+    """A run of the same configuration as ``run_dir``'s with another seed."""
+    config = apply_overrides(load_scenario("scenario1"), ["iterations=3", "navigation.timeout=1.0"])
+    return _with_history(swarmcov.run(config, seed=2)).save(tmp_path_factory.mktemp("o") / "run")
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("measurements.csv", r"measurements\.csv: (row \d+ has robot \d+ measure at .* "
+                             r"\(the file is of another run\)|\d+ rows, but summary\.json)"),
+        ("summary.json", r"(summary\.json: \w+ is .*, the run's files give|"
+                         r"seed \d+ is not the seed of summary\.json)"),
+        ("metrics.csv", r"summary\.json: \w+ is .*, the run's files give"),
+        ("trajectory.npz", r"(measurements\.csv: row \d+ has robot|"
+                           r"summary\.json: \w+ is .*, the run's files give)"),
+    ],
+)  # fmt: skip
+def test_a_file_of_another_run_is_refused(run_dir, other_run_dir, tmp_path, name, message):
+    d = _copy(run_dir, tmp_path)
+    assert (d / name).read_bytes() != (other_run_dir / name).read_bytes()
+    (d / name).write_bytes((other_run_dir / name).read_bytes())
+    with pytest.raises(ConfigError, match=message):
+        load_run(d)
+
+
+def test_the_summary_is_compared_as_the_writer_computes_it(result, run_dir):
+    from swarmcov.record.checks import summary_differences
+
+    data = json.loads((run_dir / "summary.json").read_text())
+    assert summary_differences(data, load_run(run_dir)) == []
+    edited = {**data, "final_max_variance": data["final_max_variance"] * (1 + 1e-6)}
+    assert [k for k, _, _ in summary_differences(edited, result)] == ["final_max_variance"]
+    within = {**data, "final_max_variance": data["final_max_variance"] * (1 + 1e-12)}
+    assert summary_differences(within, result) == []  # a last-bit difference between machines
+    older = {k: v for k, v in data.items() if k != "final_mse"}  # an older swarmcov's
+    assert summary_differences(older, result) == []
 
 
 # ------------------------------------------------------------------ atomic single files

@@ -1,8 +1,9 @@
 """The reader: :func:`load_run` reads a run directory back into the
 :class:`~swarmcov.record.Result` that was saved there.
 
-Every file is checked against :mod:`swarmcov.record.schema`; a missing, truncated or malformed
-file is one :class:`~swarmcov.errors.ConfigError` naming the file and what is wrong.
+Every file is checked against :mod:`swarmcov.record.schema`, then its values and its agreement
+with the other files (:mod:`.checks`); a missing, truncated, malformed or damaged file, or one
+of another run, is one :class:`~swarmcov.errors.ConfigError` naming the file and what is wrong.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from ..config import Config, read_toml
 from ..errors import ConfigError
 from ..world import World
 from . import schema
+from .checks import check_run
 from .result import Result
 
 __all__ = ["load_run", "read_table", "read_npz", "read_json"]
@@ -227,7 +229,7 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
     def clearance(value: float | None) -> float:
         return math.inf if value is None else float(value)
 
-    return Result(
+    result = Result(
         config=config,
         seed=int(summary["seed"]),
         world=world,
@@ -251,3 +253,5 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
         provenance=provenance,
         cost_curve=cost_curve,
     )
+    check_run(d, result, read_json(d / schema.SUMMARY), trajectory)  # values, files agreeing
+    return result
