@@ -397,7 +397,9 @@ ROWS = [
         _damage(_set_summary(final_max_variance="oops")), _recomputed, True,
         needs=("cluster",)),
     Row("sweep-summary-of-another-run", "1", SWEEP_ARGV, 0,
-        _damaged("holds the run of another configuration or seed"),
+        # the reader tells the files apart first (their seeds, or the values they give)
+        _damaged(r"(holds the run of another configuration or seed|summary\.json: \w+ is .*, "
+                 r"the run's files give|seed \d+ is not the seed of summary\.json)"),
         _damage(_other_runs_summary), _recomputed, True, needs=("cluster",)),
     Row("sweep-summary-deleted", "1", SWEEP_ARGV, 0, _damaged(r"missing summary\.json"),
         _damage(_delete("summary.json")), _recomputed, True, needs=("cluster",)),
