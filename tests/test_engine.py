@@ -51,6 +51,59 @@ def test_state_is_a_read_only_view_with_documented_shapes() -> None:
     assert np.array_equal(s.mean.ravel(), mean) and np.array_equal(s.variance.ravel(), var)
 
 
+class _Writer:
+    """A controller that tries to write every array of its observation (re-enabling writing
+    first), then decides as the scenario's controller does."""
+
+    def __init__(self, inner: Controller, seen: dict[str, str]) -> None:
+        self.inner, self.seen = inner, seen
+
+    def decide(self, observation: Observation, rng: np.random.Generator):
+        for name in ("positions", "mean", "variance", "labels", "explore", "measurements"):
+            a = getattr(observation, name)
+            try:
+                a.flags.writeable = True
+                a[...] = 0
+                self.seen[name] = "written"
+            except ValueError:
+                self.seen[name] = "refused"
+        return self.inner.decide(observation, rng)
+
+
+def test_handed_out_arrays_cannot_be_made_writable_again() -> None:
+    config = _config()
+    plain = Mission(config, seed=0)
+    plain.step()
+    plain.step()
+    mission = Mission(config, seed=0)
+    mission.step()
+    s = mission.state
+    arrays = (s.positions, s.velocities, s.goals, s.mean, s.labels, s.explore, s.routes[0])
+    for array in arrays:
+        chain = [array]
+        while isinstance(chain[-1], np.ndarray):
+            chain.append(chain[-1].base)
+        for a in chain[:-1]:  # neither the array nor any array it views can be made writable
+            with pytest.raises(ValueError):
+                a.flags.writeable = True
+        assert isinstance(chain[-1], bytes)  # an immutable copy: nothing leads to the mission
+    mission.step()  # the refused writes moved nothing
+    assert np.array_equal(mission.state.positions, plain.state.positions)
+    assert np.array_equal(mission.state.mean, plain.state.mean)
+    # a controller's observation: the same
+    seen: dict[str, str] = {}
+    inner = registry.get("controller", config.controller.name).factory
+    registry.register("controller", "writer", lambda c, w, p: _Writer(inner(c, w, p), seen))
+    try:
+        hostile = Mission(config.replace_key("controller.name", "writer"), seed=0)
+        hostile.step()
+        hostile.step()
+    finally:
+        registry.unregister("controller", "writer")
+    assert set(seen.values()) == {"refused"} and len(seen) == 6
+    assert np.array_equal(hostile.state.positions, plain.state.positions)
+
+
 def test_result_so_far_and_run_agree() -> None:
     config = _config()
     a = Mission(config, seed=5)

@@ -408,6 +408,18 @@ def test_config_errors():
     assert env.action_space.shape == (3, 2)
 
 
+@pytest.mark.parametrize("size", [(2.5, 3), (8, 0), (8,), (8, 8, 8), (8, True), "88", (8, np.nan)])
+def test_obs_size_must_be_two_integers_never_truncated(size):
+    with pytest.raises(swarmcov.ConfigError, match=r"^obs_size: must be two integers >= 1"):
+        CoverageEnv(**{**KW, "obs_size": size})
+
+
+def test_obs_size_takes_integral_numbers_as_the_configuration_does():
+    env = CoverageEnv(**{**KW, "obs_size": (np.int64(6), 4.0)})
+    assert env.obs_size == (6, 4) and all(type(v) is int for v in env.obs_size)
+    assert env.observation_space["mean"].shape == (6, 4)
+
+
 def test_sync_vector_env():
     venv = gymnasium.vector.SyncVectorEnv([lambda: make() for _ in range(2)])
     obs, info = venv.reset(seed=[1, 2])
@@ -460,6 +472,22 @@ def test_parallel_observations_and_team_reward():
     actions = {a: infos[a]["expert_action"] for a in env.agents}
     _, rewards, term, trunc, _ = env.step(actions)
     assert len(set(rewards.values())) == 1
+    env.close()
+
+
+def test_parallel_actions_are_checked_per_agent():
+    env = penv()
+    _, infos = env.reset(seed=0)
+    good = {a: infos[a]["expert_action"] for a in env.agents}
+    with pytest.raises(ValueError, match=r"^actions\['robot_3'\]: must have shape \(2,\) .*, got "
+                       r"shape \(3,\)$"):  # fmt: skip
+        env.step({**good, "robot_3": np.zeros(3)})
+    with pytest.raises(ValueError, match=r"^actions\['robot_5'\]: must be 2 numbers"):
+        env.step({**good, "robot_5": "left"})
+    with pytest.raises(ValueError, match=r"^actions: 'robot_99' is not an agent of this episode; "
+                       r"agents: robot_0, robot_1, "):  # fmt: skip
+        env.step({**good, "robot_99": np.zeros(2)})
+    env.step(good)  # the refused calls changed nothing: the episode goes on
     env.close()
 
 

@@ -50,6 +50,24 @@ def build_config(
     return config.replace_keys(dict(set)) if set else config
 
 
+def _obs_size(value: Any) -> tuple[int, int]:
+    """``(rows, columns)``, each an integer >= 1 (an integral float such as ``32.0`` is taken
+    as ``32``, as the configuration takes it; ``2.5`` is refused, never truncated)."""
+    items = tuple(value) if isinstance(value, (tuple, list, np.ndarray)) else ()
+    numbers = [
+        v
+        for v in items
+        if isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, bool)
+        and np.isfinite(v)
+        and v == int(v)
+        and v >= 1
+    ]
+    if len(items) != 2 or len(numbers) != 2:
+        raise ConfigError(f"obs_size: must be two integers >= 1 (rows, columns), got {value!r}")
+    return int(numbers[0]), int(numbers[1])
+
+
 class CoverageEnv(gym.Env):
     """The coverage mission as a Gymnasium environment (``n`` robots, grid ``(ny, nx)``).
 
@@ -86,9 +104,7 @@ class CoverageEnv(gym.Env):
         self.config = config.replace_key("controller.name", EXTERNAL)
         self.world = build_world(self.config)
         self.n_robots = len(start_positions(self.config, self.world))
-        size = self.world.shape if obs_size is None else tuple(int(v) for v in obs_size)
-        if len(size) != 2 or min(size) < 1:
-            raise ConfigError(f"obs_size: must be two positive integers, got {obs_size!r}")
+        size = self.world.shape if obs_size is None else _obs_size(obs_size)
         self.obs_size: tuple[int, int] = (size[0], size[1])
         self._downsample = Downsampler(self.world.shape, self.obs_size)
         self.reward_column = REWARDS[reward]

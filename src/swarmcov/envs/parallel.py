@@ -97,7 +97,13 @@ class CoverageParallelEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions: no action for {', '.join(missing)}")
-        joint = np.stack([np.asarray(actions[a], dtype=np.float32) for a in self.agents])
+        unknown = [repr(a) for a in actions if a not in self.agents]
+        if unknown:
+            raise ValueError(
+                f"actions: {', '.join(unknown)} is not an agent of this episode; agents: "
+                f"{', '.join(self.agents)}"
+            )
+        joint = np.stack([self._action(a, actions[a]) for a in self.agents])
         _, reward, terminated, truncated, info = self.env.step(joint)
         agents = self.agents
         with one_blas_thread():
@@ -108,6 +114,23 @@ class CoverageParallelEnv(ParallelEnv):
         if terminated or truncated:
             self.agents = []
         return obs, rewards, terminations, truncations, infos
+
+    def _action(self, agent: str, action: Any) -> np.ndarray:
+        """``agent``'s action as float32 of its space's shape; a ValueError naming the agent."""
+        shape = self.action_spaces[agent].shape
+        try:
+            a = np.asarray(action, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"actions[{agent!r}]: must be {shape[0]} numbers (a goal in the unit square), "
+                f"got {action!r}"
+            ) from None
+        if a.shape != shape:
+            raise ValueError(
+                f"actions[{agent!r}]: must have shape {shape} (a goal in the unit square), got "
+                f"shape {a.shape}"
+            )
+        return a
 
     def close(self) -> None:
         self.env.close()

@@ -1,4 +1,4 @@
-"""The mission's state, and the read-only view of it that :attr:`Mission.state` gives."""
+"""The mission's state, and the read-only copy of it that :attr:`Mission.state` gives."""
 
 from __future__ import annotations
 
@@ -10,10 +10,17 @@ __all__ = ["MissionState", "readonly"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
-    """A read-only view of ``a`` (the array itself is not copied)."""
-    v = np.asarray(a).view()
-    v.flags.writeable = False
-    return v
+    """A read-only copy of ``a`` that cannot be made writable again.
+
+    A read-only *view* of the mission's arrays is not enough: numpy lets ``flags.writeable =
+    True`` back on for a view whose base is writable (as the mission's own arrays are), and so
+    would a copy that owns its memory. The copy here lives in an immutable ``bytes`` object
+    (``np.frombuffer``), which numpy never makes writable (``flags.writeable = True`` raises
+    ValueError), and nothing reachable from it leads back to the mission's arrays. The cost is
+    one copy of each array handed out (:attr:`Mission.state`, a controller's observation), a
+    few microseconds at the paper's sizes (``bench/bench_readonly.py``)."""
+    c = np.ascontiguousarray(a)
+    return np.frombuffer(c.tobytes(), dtype=c.dtype).reshape(c.shape)
 
 
 @dataclass
@@ -43,7 +50,9 @@ class MissionState:
     time_s: float = 0.0
 
     def view(self) -> MissionState:
-        """A copy of the record whose arrays are read-only views of this state's."""
+        """A copy of the record whose arrays are read-only copies of this state's (see
+        :func:`readonly`): writing to them, even after trying to re-enable writing, cannot
+        change the mission."""
         values = {}
         for f in fields(self):
             v = getattr(self, f.name)
