@@ -220,7 +220,7 @@ def targets(src: Sources) -> str:
     cases = [
         ("1 GP update", "bench_gp", "python bench/bench_gp.py"),
         ("2 GP at scale", "bench_gp_scale", "python bench/bench_gp_scale.py"),
-        ("3 navigator", "bench_navigation", "python bench/bench_navigation.py --sizes 1000 4000"),
+        ("3 navigator", "bench_navigation", "python bench/bench_navigation.py --sizes 1000"),
         ("4 mission", "bench_mission", "python bench/bench_mission.py"),
         ("5 swarm", "bench_swarm", "python bench/bench_swarm.py"),
         (
@@ -289,7 +289,7 @@ def _arrived(fraction: Any, deadlock: bool) -> str:
 
 
 def navigator(src: Sources) -> str:
-    d = src.bench("bench_navigation", "python bench/bench_navigation.py --sizes 1000 4000")
+    d = src.bench("bench_navigation", "python bench/bench_navigation.py --sizes 1000")
     rows = []
     for r in _table(d, "circle"):
         rows.append(
@@ -308,7 +308,7 @@ def navigator(src: Sources) -> str:
 
 
 def navigator_nlogn(src: Sources) -> str:
-    d = src.bench("bench_navigation", "python bench/bench_navigation.py --sizes 1000 4000")
+    d = src.bench("bench_navigation", "python bench/bench_navigation.py --sizes 1000")
     big = [r for r in _table(d, "circle") if r["n"] >= 250]
     values = ", ".join(f"{_num(r['per_nlogn_us']):.2f}" for r in big[:-1])
     sizes = ", ".join(count(r["n"]) for r in big[:-1])
