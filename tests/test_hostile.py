@@ -797,6 +797,76 @@ ROWS += [
 ]  # fmt: skip
 
 
+def _no_compute(ctx: Ctx) -> None:
+    """No run may start: the sweep engine's computing fails."""
+    import swarmcov.experiments.sweep.runner
+
+    def ran(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the runs started in a directory of another sweep")
+
+    ctx.monkeypatch.setattr(swarmcov.experiments.sweep.runner, "_compute", ran)
+
+
+def _keep_bytes(ctx: Ctx) -> None:
+    ctx.info["kept"] = _out_bytes(ctx)
+
+
+def _out_bytes(ctx: Ctx) -> dict[Path, bytes]:
+    files = (p for p in (ctx.tmp / "out").rglob("*") if p.is_file() and p.name != ".sweep.lock")
+    return {p: p.read_bytes() for p in files}
+
+
+def _bytes_kept(ctx: Ctx) -> None:
+    now = _out_bytes(ctx)
+    assert now == ctx.info["kept"], sorted(str(p) for p in set(now) ^ set(ctx.info["kept"]))
+
+
+_BENCH_A = """marks = [1.0]
+seeds = 1
+[[worlds]]
+label = "s1"
+scenario = "scenario1"
+[[controllers]]
+name = "{controller}"
+"""
+
+
+def _benchmark_dir(ctx: Ctx) -> None:
+    """{tmp}/out: the manifests of a benchmark of lloyd (not run), {tmp}/b.toml one of ucb."""
+    from swarmcov.experiments.benchmark import load_benchmark
+
+    (ctx.tmp / "a.toml").write_text(_BENCH_A.format(controller="lloyd"))
+    (ctx.tmp / "b.toml").write_text(_BENCH_A.format(controller="ucb"))
+    bench = load_benchmark(ctx.tmp / "a.toml")
+    (ctx.tmp / "out" / "sweep" / "runs").mkdir(parents=True)
+    (ctx.tmp / "out" / "benchmark.json").write_text(json.dumps(bench.manifest()))
+    (ctx.tmp / "out" / "sweep" / "sweep.json").write_text(json.dumps(bench.sweep().manifest()))
+
+
+_OTHER_SWEEP = (r"^swarmcov: error: --out: \S+/out(/sweep)? holds another sweep: its sweep\.json "
+                r"has {key} = {have}, \S+ has {want}; resume it with the file it was made with, "
+                r"or choose a new --out for this one$")  # fmt: skip
+
+ROWS += [
+    # 18. a sweep or a benchmark of another file into an existing directory
+    Row("sweep-other-file-into-sweep-dir", "r3.18",
+        ("sweep", "{tmp}/other.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        _OTHER_SWEEP.format(key="seeds", have=r"\[0, 1\]", want=r"\[0, 1, 2\]"),
+        _all(_report_dir, _write("other.toml", SWEEP.replace("seeds = 2", "seeds = 3")),
+             _keep_bytes, _no_compute), _bytes_kept, out_left=True),
+    Row("sweep-other-grid-into-sweep-dir", "r3.18",
+        ("sweep", "{tmp}/other.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        _OTHER_SWEEP.format(key="grid", have=r"\{\}", want=r"\{'robots\.count': \[3, 4\]\}"),
+        _all(_report_dir, _write("other.toml", SWEEP + "[grid]\nrobots = [3, 4]\n"),
+             _keep_bytes, _no_compute), _bytes_kept, out_left=True),
+    Row("benchmark-other-file-into-benchmark-dir", "r3.18",
+        ("benchmark", "{tmp}/b.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        _OTHER_SWEEP.format(key="grid", have=r"\{'world': \['s1'\], 'controller': \['lloyd'\]\}",
+                            want=r"\{'world': \['s1'\], 'controller': \['ucb'\]\}"),
+        _all(_benchmark_dir, _keep_bytes, _no_compute), _bytes_kept, out_left=True),
+]  # fmt: skip
+
+
 ROWS += [
     # 15. seeds: one range, 0 .. 2**63 - 1, everywhere
     Row("run-seed-2-70", "r3.15", ("run", *FAST, "--seed", str(2**70), "--out", "{tmp}/out"), 2,

@@ -274,6 +274,29 @@ def test_report_command_writes_csv_and_plot(tmp_path, capsys):
     assert main(["report", str(tmp_path / "absent")]) == 2
 
 
+def test_a_directory_of_another_sweep_is_refused_the_same_sweep_resumed(tmp_path):
+    from swarmcov.experiments.sweep.runner import check_same_sweep
+
+    text = 'scenario = "scenario1"\nseeds = 2\n[set]\niterations = 2\n'
+    made = parse_sweep(text)
+    (tmp_path / "sweep.json").write_text(json.dumps(made.manifest()))
+    # the same runs from a renamed file with another description: the same sweep
+    check_same_sweep(tmp_path, parse_sweep('description = "again"\n' + text, source="moved.toml"))
+    for other, key in [
+        (text.replace("seeds = 2", "seeds = [0, 2]"), "seeds"),
+        (text.replace("iterations = 2", "iterations = 3"), "set"),
+        (text + "[grid]\nrobots = [2, 3]\n", "grid"),
+        (text.replace("scenario1", "scenario2"), "scenario"),
+    ]:
+        with pytest.raises(
+            ConfigError, match=rf"holds another sweep: its sweep\.json has {key} = "
+        ):
+            check_same_sweep(tmp_path, parse_sweep(other))
+    for damaged in (b"{", b"\xff", b"[1]"):  # unreadable: rewritten by the resumed sweep
+        (tmp_path / "sweep.json").write_bytes(damaged)
+        check_same_sweep(tmp_path, parse_sweep(text.replace("seeds = 2", "seeds = 5")))
+
+
 # ---------------------------------------------------------------------------- on Dask
 @pytest.fixture(scope="module")
 def cluster():

@@ -27,7 +27,7 @@ from typing import Any
 from ...errors import ConfigError
 from ...io import atomic_output_file, write_json
 from ..sweep import SweepOutcome, run_sweep
-from ..sweep.runner import check_scheduler_address
+from ..sweep.runner import check_same_sweep, check_scheduler_address
 from .analysis import collect
 from .render import render_report
 from .spec import Benchmark
@@ -92,7 +92,8 @@ def run_benchmark(
     if bench.random_worlds:
         bench = bench.with_world_root(directory / WORLDS_DIR)
     try:
-        write_json(directory / MANIFEST, bench.manifest())
+        check_same_sweep(directory / SWEEP_DIR, bench.sweep())  # before benchmark.json is
+        write_json(directory / MANIFEST, bench.manifest())  # replaced by another's
         bench.write_worlds()
         outcome = run_sweep(
             bench.sweep(),

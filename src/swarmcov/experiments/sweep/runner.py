@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from ...config import Config
+from ...config.rules import show
 from ...errors import ConfigError
 from ...io import remove_stale_temporaries, write_bytes_atomic, write_json, write_text_atomic
 from ...record import load_run, schema, write_files
@@ -47,6 +48,7 @@ __all__ = [
     "CONNECT_TIMEOUT",
     "RunRecord",
     "SweepOutcome",
+    "check_same_sweep",
     "check_scheduler_address",
     "connect_scheduler",
     "execute_run",
@@ -202,6 +204,40 @@ def _locked(out: Path) -> Iterator[None]:
         yield
     finally:
         fh.close()
+
+
+def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
+    """What makes two sweeps the same, their runs: the scenario, the fixed and swept values,
+    the seeds (and a benchmark's worlds and controllers); not the file's name or
+    description."""
+    out = {k: manifest.get(k) for k in ("scenario", "set", "grid", "seeds")}
+    inner = manifest.get("benchmark")
+    if isinstance(inner, dict):
+        for k in ("set", "worlds", "controllers", "seeds"):
+            out[f"benchmark.{k}"] = inner.get(k)
+    return out
+
+
+def check_same_sweep(directory: str | os.PathLike[str], sweep: Sweep) -> None:
+    """Refuse to run ``sweep`` into a directory that holds another sweep (its ``sweep.json``
+    names other runs), whose table and manifest would be replaced by this one's; a
+    :class:`ConfigError` names the first difference. A manifest that cannot be read is
+    rewritten (resuming repairs it)."""
+    d = Path(directory)
+    try:
+        found = json.loads((d / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if not isinstance(found, dict):
+        return
+    have, want = _identity(found), _identity(json.loads(json.dumps(sweep.manifest())))
+    for key, value in want.items():
+        if have.get(key) != value:
+            raise ConfigError(
+                f"--out: {d} holds another sweep: its sweep.json has {key} = "
+                f"{show(have.get(key))}, {sweep.source} has {show(value)}; resume it with the "
+                "file it was made with, or choose a new --out for this one"
+            )
 
 
 def _remove_partial(directory: Path) -> None:
@@ -417,6 +453,7 @@ def _run_in(
     progress: Callable[[int, int, int], None] | None,
 ) -> SweepOutcome:
     with _locked(directory):
+        check_same_sweep(directory, sweep)  # before anything in it is touched
         runs_dir = directory / "runs"
         _remove_partial(directory)
         records = [RunRecord(spec) for spec in runs]
