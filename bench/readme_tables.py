@@ -236,7 +236,7 @@ def targets(src: Sources) -> str:
             raise DataError(f"{name}.json has no target line")
         met = all(t["met"] for t in d["targets"])
         lines = "; ".join(t["line"].replace("|", "/") for t in d["targets"])
-        rows.append([label, _met(met), f"`{how}`, {load(d)}", lines])
+        rows.append([label, _met(met), f"`{d['command']}`, {load(d)}", lines])
     return markdown(["target", "result", "run, load average", "the script's target lines"], rows)
 
 
