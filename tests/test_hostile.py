@@ -223,9 +223,12 @@ def _only_live_temporaries_left(ctx: Ctx) -> None:
 def _sigint_on(
     module: Any, name: str, when: Callable[..., bool], *, after: bool = False
 ) -> Callable[[Ctx], None]:
-    """Ctrl-C (a real SIGINT to this process) when ``module.name`` is called with arguments
-    for which ``when`` holds: just before the real function runs, or just after it returned
-    (``after``: what it made exists, its caller has not seen it yet)."""
+    """Ctrl-C (a real SIGINT to this thread, the main one) when ``module.name`` is called with
+    arguments for which ``when`` holds: just before the real function runs, or just after it
+    returned (``after``: what it made exists, its caller has not seen it yet). The signal goes
+    to this thread (``raise_signal``), not to the process, which the kernel may hand to any of
+    its threads: Python would then run the handler only once the main thread next checks, at a
+    later point of the code than the row means."""
 
     def setup(ctx: Ctx) -> None:
         real = getattr(module, name)
@@ -233,10 +236,10 @@ def _sigint_on(
         def fake(*args: Any, **kwargs: Any) -> Any:
             hit = when(*args, **kwargs)
             if hit and not after:
-                os.kill(os.getpid(), signal.SIGINT)
+                signal.raise_signal(signal.SIGINT)
             value = real(*args, **kwargs)
             if hit and after:
-                os.kill(os.getpid(), signal.SIGINT)
+                signal.raise_signal(signal.SIGINT)
             return value
 
         ctx.monkeypatch.setattr(module, name, fake)
