@@ -750,6 +750,43 @@ def test_fused_step_equals_reference_stages_with_segments(seed, n, horizon, robo
     assert fast_fallbacks == nav.fallback_count_
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 120),
+    st.sampled_from([None, 0.5, 3.0]),
+    st.sampled_from([None, 3, 10]),
+    st.integers(1, 200),
+)
+def test_step_does_not_depend_on_buffer_capacity(seed, n, dist, kmax, extra):
+    """The fused step sizes the choice's buffers for every robot as a neighbour of each (or
+    ``max_neighbors``), the reference stages for the largest neighbour list; the candidates come
+    in batches as large as the buffers. Far obstacle segments (beyond the obstacle horizon's
+    reach: no region, only wider buffers) change neither step's velocities, in the last bit."""
+    rng = np.random.default_rng(seed)
+    radius = 0.1
+    p = _separated_cloud(rng, n, rng.uniform(1.0, 12.0), radius)
+    ys = np.arange(extra, dtype=float)
+    far = np.column_stack([np.full(extra, 1e3), ys, np.full(extra, 1e3 + 1.0), ys + 0.5])
+    kw = dict(
+        radius=radius,
+        clearance=0.02,
+        v_max=1.0,
+        dt=0.2,
+        neighbor_distance=dist,
+        max_neighbors=kmax,
+        time_horizon=0.5,
+        time_horizon_obstacles=0.5,
+    )
+    narrow, wide = HRVONavigator(**kw), HRVONavigator(**kw, segments=far)
+    v = rng.normal(size=p.shape)
+    pref = rng.normal(size=p.shape) * 2
+    fast = narrow.step(p, v, pref)
+    np.testing.assert_array_equal(wide.step(p, v, pref), fast)
+    np.testing.assert_array_equal(wide.step_reference(p, v, pref), fast)
+    np.testing.assert_array_equal(narrow.step_reference(p, v, pref), fast)
+
+
 # --------------------------------------------------------------------------- blocks
 def test_blocks_preset_is_rvo2s_blocks_example():
     spec = load_navigation("blocks")
