@@ -1059,6 +1059,321 @@ ROWS += [
 ]  # fmt: skip
 
 
+# ----------------------------------------------- issue 22: items 1, 2, 3, 4 and 10 (paths)
+_BENCH_ARGV = ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--scheduler",
+               "{scheduler}", "--quiet")  # fmt: skip
+_BENCH_TINY = """seeds = 1
+marks = [1.0]
+[set]
+"mission.time_limit_s" = 1.0
+iterations = 2
+strategy = "replan"
+"mission.replan_every_steps" = 3
+{worlds}
+[[controllers]]
+name = "lloyd"
+"""
+_RANDOM_WORLD = """[[worlds]]
+label = {label}
+random = {{ features = 2, robots = 2, size = 16 }}
+seeds = [0]
+"""
+_SCENARIO_WORLD = """[[worlds]]
+label = {label}
+scenario = "scenario1"
+set = {{ robots = {robots} }}
+"""
+_LINK_DANGLING = r"is a symbolic link to \S+/nowhere\S*, which does not exist; create it, or "
+_LINK_DANGLING += "remove the link$"
+
+
+def _bench_labels(world: str, *labels: str) -> Callable[[Ctx], None]:
+    """{tmp}/bench.toml: a tiny benchmark of one world table per label (``{tmp}`` in a label
+    is the test's directory), of 2, 3, ... robots (so that no two are the same run)."""
+
+    def setup(ctx: Ctx) -> None:
+        tables = "".join(
+            world.format(label=json.dumps(label.format(tmp=ctx.tmp)), robots=2 + k)
+            for k, label in enumerate(labels)
+        )
+        (ctx.tmp / "bench.toml").write_text(_BENCH_TINY.format(worlds=tables))
+
+    return setup
+
+
+def _only_in_out(*labels: str) -> Callable[[Ctx], None]:
+    """Nothing but bench.toml and out in {tmp}; the random worlds' folders in out/worlds, the
+    figures in out/figures, the labels in the results as written."""
+
+    def check(ctx: Ctx) -> None:
+        import pandas as pd
+
+        assert sorted(p.name for p in ctx.tmp.iterdir()) == ["bench.toml", "out"]
+        worlds = {label.format(tmp=ctx.tmp) + "-s0" for label in labels}
+        table = pd.read_parquet(ctx.tmp / "out" / "results.parquet")
+        assert set(table["world"]) == worlds and (table["status"] == "ok").all()
+        folders = list((ctx.tmp / "out" / "worlds").iterdir())
+        assert len(folders) == len(worlds)
+        for folder in folders:
+            assert (folder / "world.env").is_file() and not folder.name.startswith(".")
+        assert len(list((ctx.tmp / "out" / "figures").glob("*.png"))) == len(worlds)
+
+    return check
+
+
+def _link(name: str, to: str, *, make: str = "") -> Callable[[Ctx], None]:
+    """{tmp}/name: a symbolic link to {tmp}/to; ``make`` "dir" or "file" creates its target."""
+
+    def setup(ctx: Ctx) -> None:
+        target = ctx.tmp / to
+        if make == "dir":
+            target.mkdir()
+        elif make == "file":
+            target.write_text("a file of the user's\n")
+        (ctx.tmp / name).symlink_to(target)
+        ctx.info["link"], ctx.info["target"] = ctx.tmp / name, target
+
+    return setup
+
+
+def _link_kept(ctx: Ctx) -> None:
+    """The link is still the user's link to the same place; a missing target was not made."""
+    link, target = ctx.info["link"], ctx.info["target"]
+    assert link.is_symlink() and Path(os.readlink(link)) == target
+    if "nowhere" in target.name:
+        assert not os.path.lexists(target)
+
+
+def _written_through_link(*names: str) -> Callable[[Ctx], None]:
+    def check(ctx: Ctx) -> None:
+        _link_kept(ctx)
+        assert set(names) <= {p.name for p in ctx.info["target"].iterdir()}
+
+    return check
+
+
+def _run_dir(where: str, *args: str) -> Callable[[Ctx], None]:
+    """A finished run in {tmp}/where (the same FAST run, seed 3, unless ``args`` say more)."""
+
+    def setup(ctx: Ctx) -> None:
+        argv = ["run", *FAST, "--seed", "3", *args, "--quiet", "--out", str(ctx.tmp / where)]
+        assert main(argv) == 0
+
+    return setup
+
+
+def _page_through_link(ctx: Ctx) -> None:
+    _link_kept(ctx)
+    assert "<html" in ctx.info["target"].read_text(encoding="utf-8")[:2000].lower()
+
+
+def _floor_map(where: str = ".") -> Callable[[Ctx], None]:
+    """{tmp}/where/floor.yaml (and .pgm): a 1 m square map with a block in a corner."""
+
+    def setup(ctx: Ctx) -> None:
+        import numpy as np
+
+        from swarmcov.world import write_map
+
+        occupied = np.zeros((20, 20), dtype=bool)
+        occupied[:3, :3] = True  # the top left corner, away from the robots' start
+        (ctx.tmp / where).mkdir(exist_ok=True)
+        write_map(ctx.tmp / where / "floor.yaml", occupied, resolution=0.05)
+
+    return setup
+
+
+def _terrain(ctx: Ctx) -> None:
+    """{tmp}/terrain.csv: a 10 x 10 raster."""
+    import numpy as np
+
+    values = np.random.default_rng(0).random((10, 10))
+    np.savetxt(ctx.tmp / "terrain.csv", values, delimiter=",")
+
+
+def _readable_from_elsewhere(key: str, file: str) -> Callable[[Ctx], None]:
+    """From another directory: config.toml names ``file`` absolute; load_run, view, plot and a
+    re-run of config.toml (same files byte for byte) work."""
+
+    def check(ctx: Ctx) -> None:
+        from swarmcov.config import read_toml
+
+        out, elsewhere = ctx.tmp / "out", ctx.tmp / "elsewhere"
+        elsewhere.mkdir()
+        ctx.monkeypatch.chdir(elsewhere)
+        section, name = key.split(".")
+        named = getattr(getattr(read_toml(out / "config.toml"), section), name)
+        assert named == str(ctx.tmp / file)
+        run = swarmcov.load_run(out)
+        assert getattr(getattr(run.config, section), name) == str(ctx.tmp / file)
+        assert main(["view", str(out), "--out", str(elsewhere / "run.html"), "--quiet"]) == 0
+        assert main(["plot", str(out), "--out", str(elsewhere / "figures"), "--quiet"]) == 0
+        again = elsewhere / "again"
+        assert main(["run", str(out / "config.toml"), "--quiet", "--out", str(again)]) == 0
+        _same_run_files(out, again)
+
+    return check
+
+
+def _metric_cells(data: bytes) -> list[list[str]]:
+    """The cells of a metrics.csv but its wall-clock columns (``t_*``)."""
+    rows = [line.split(",") for line in data.decode().splitlines()]
+    keep = [i for i, h in enumerate(rows[0]) if not h.startswith("t_")]
+    return [[row[i] for i in keep] for row in rows]
+
+
+def _same_run_files(first: Path, second: Path) -> None:
+    """The files of two runs are the same bytes, wall-clock fields aside."""
+    names = sorted(p.name for p in first.iterdir())
+    assert names == sorted(p.name for p in second.iterdir())
+    for name in names:
+        a, b = (first / name).read_bytes(), (second / name).read_bytes()
+        if name == "summary.json":
+            a_data, b_data = json.loads(a), json.loads(b)
+            a_data.pop("wall_time_s"), b_data.pop("wall_time_s")
+            assert a_data == b_data, name
+        elif name == "metrics.csv":
+            assert _metric_cells(a) == _metric_cells(b), name
+        else:
+            assert a == b, name
+
+
+def _sweep_map_in_folder(ctx: Ctx) -> None:
+    """{tmp}/study/sweep.toml sets world.map = "floor.yaml", the map beside it (not in the
+    current directory, {tmp})."""
+    _floor_map("study")(ctx)
+    (ctx.tmp / "study" / "sweep.toml").write_text(
+        'scenario = "scenario1"\nseeds = 1\n[set]\niterations = 2\n"navigation.timeout" = 0.5\n'
+        'robots = 2\n"world.map" = "floor.yaml"\n'
+    )
+
+
+def _sweep_read_map_of_folder(ctx: Ctx) -> None:
+    from swarmcov.config import read_toml
+
+    (run,) = list((ctx.tmp / "out" / "runs").iterdir())
+    assert read_toml(run / "config.toml").world.map == str(ctx.tmp / "study" / "floor.yaml")
+    ctx.monkeypatch.chdir(ctx.tmp / "out")
+    assert swarmcov.load_run(run).config.world.map == str(ctx.tmp / "study" / "floor.yaml")
+
+
+def _same_as_first(ctx: Ctx) -> None:
+    _same_run_files(ctx.tmp / "first", ctx.tmp / "out")
+
+
+def _default_out_of_seed(ctx: Ctx) -> None:
+    (run,) = list((ctx.tmp / "swarmcov-runs").iterdir())
+    assert run.name == "scenario1-seed3"
+    _same_run_files(ctx.tmp / "first", run)
+
+
+def _config_seed(seed: int) -> Callable[[Ctx], None]:
+    """The first run's config.toml edited to state another seed than its summary.json."""
+
+    def setup(ctx: Ctx) -> None:
+        path = ctx.tmp / "first" / "config.toml"
+        path.write_text(path.read_text().replace("seed = 3\n", f"seed = {seed}\n"))
+
+    return setup
+
+
+ROWS += [
+    # 1. names that become paths stay in the output folder (labels made safe names)
+    Row("benchmark-label-escapes", "r3.1", _BENCH_ARGV, 0, None,
+        _bench_labels(_RANDOM_WORLD, "../../ESCAPED"), _only_in_out("../../ESCAPED"), True,
+        needs=("cluster",)),
+    Row("benchmark-label-absolute", "r3.1", _BENCH_ARGV, 0, None,
+        _bench_labels(_RANDOM_WORLD, "{tmp}/ABSOLUTE", ".hidden"),
+        _only_in_out("{tmp}/ABSOLUTE", ".hidden"), True, needs=("cluster",)),
+    # 2. --out a symbolic link: followed when it points to a directory or file, refused up
+    # front when it points nowhere, by every command
+    Row("run-out-link-to-empty-dir", "r3.2", ("run", *FAST, "--quiet", "--out", "{tmp}/out"),
+        0, None, _link("out", "target", make="dir"),
+        _written_through_link("config.toml", "summary.json", "trajectory.npz"), True),
+    Row("run-out-dangling-link", "r3.2", ("run", *FAST, "--quiet", "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_link("out", "nowhere"), _no_mission), _link_kept),
+    Row("run-out-under-dangling-link", "r3.2",
+        ("run", *FAST, "--quiet", "--out", "{tmp}/out/run1"), 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_link("out", "nowhere"), _no_mission), _link_kept),
+    Row("navigate-out-link-to-empty-dir", "r3.2",
+        ("navigate", "circle", "--robots", "4", "--quiet", "--out", "{tmp}/out"), 0, None,
+        _link("out", "target", make="dir"), _written_through_link("summary.json"), True),
+    Row("navigate-out-dangling-link", "r3.2",
+        ("navigate", "circle", "--robots", "4", "--quiet", "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_link("out", "nowhere"), _no_mission), _link_kept),
+    Row("sweep-out-dangling-link", "r3.2", SWEEP_ARGV, 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_write("sweep.toml", SWEEP), _link("out", "nowhere"), _no_sweep), _link_kept),
+    Row("benchmark-out-dangling-link", "r3.2", _BENCH_ARGV, 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_bench_labels(_SCENARIO_WORLD, "s1"), _link("out", "nowhere"), _no_sweep),
+        _link_kept),
+    Row("world-random-out-link-to-empty-dir", "r3.2",
+        ("world", "random", "--size", "16", "--features", "2", "--robots", "2", "--out",
+         "{tmp}/out"), 0, None, _link("out", "target", make="dir"),
+        _written_through_link("world.env", "world.pos", "scenario.toml"), True),
+    Row("world-random-out-dangling-link", "r3.2",
+        ("world", "random", "--size", "16", "--features", "2", "--robots", "2", "--out",
+         "{tmp}/out"), 2, rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _link("out", "nowhere"), _link_kept),
+    Row("world-export-out-dangling-link", "r3.2",
+        ("world", "export", "scenario1", "--ignore-obstacles", "--out", "{tmp}/out"), 2,
+        rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _link("out", "nowhere"), _link_kept),
+    Row("plot-out-dangling-link", "r3.2", ("plot", "{tmp}/run", "--quiet", "--out", "{tmp}/out"),
+        2, rf"^swarmcov: error: argument --out: \S+/out {_LINK_DANGLING}",
+        _all(_run_dir("run"), _link("out", "nowhere")), _link_kept),
+    Row("view-out-link-to-file", "r3.2",
+        ("view", "{tmp}/run", "--quiet", "--overwrite", "--out", "{tmp}/page.html"), 0, None,
+        _all(_run_dir("run"), _link("page.html", "mine.html", make="file")), _page_through_link),
+    Row("view-out-dangling-link", "r3.2",
+        ("view", "{tmp}/run", "--quiet", "--out", "{tmp}/page.html"), 2,
+        rf"^swarmcov: error: argument --out: \S+/page\.html {_LINK_DANGLING}",
+        _all(_run_dir("run"), _link("page.html", "nowhere.html")), _link_kept),
+    # 3. relative paths of --set and of a sweep file's [set]: config.toml names them absolute
+    Row("run-set-map-relative", "r3.3",
+        ("run", *FAST, "--set", "world.map=floor.yaml", "--set", "world.domain=[0,1,0,1]",
+         "--quiet", "--out", "{tmp}/out"), 0, None, _floor_map(),
+        _readable_from_elsewhere("world.map", "floor.yaml"), True),
+    Row("run-set-field-file-relative", "r3.3",
+        ("run", *FAST, "--set", "field.kind=raster", "--set", "field.bumps=[]",
+         "--set", "field.file=terrain.csv", "--set", "field.extent=[0,1,0,1]", "--quiet",
+         "--out", "{tmp}/out"), 0, None, _terrain,
+        _readable_from_elsewhere("field.file", "terrain.csv"), True),
+    Row("sweep-set-map-relative-to-its-file", "r3.3",
+        ("sweep", "{tmp}/study/sweep.toml", "--out", "{tmp}/out", "--scheduler", "{scheduler}",
+         "--no-snapshot", "--quiet"), 0, None, _sweep_map_in_folder,
+        _sweep_read_map_of_folder, True, needs=("cluster",)),
+    # 4. config.toml states the seed: re-running it is the same run
+    Row("run-config-toml-again", "r3.4",
+        ("run", "{tmp}/first/config.toml", "--quiet", "--out", "{tmp}/out"), 0, None,
+        _run_dir("first"), _same_as_first, True),
+    Row("run-config-toml-default-out", "r3.4", ("run", "{tmp}/first/config.toml", "--quiet"),
+        0, None, _run_dir("first"), _default_out_of_seed),
+    Row("view-config-seed-not-summary-seed", "r3.4",
+        ("view", "{tmp}/first", "--quiet", "--out", "{tmp}/page.html"), 2,
+        r"^swarmcov: error: \S+/first/config\.toml: seed 4 is not the seed of summary\.json "
+        r"\(3\); the files are of different runs$",
+        _all(_run_dir("first"), _config_seed(4))),
+    # 10. two labels that would name one file are refused, naming both
+    Row("benchmark-figure-names-collide", "r3.10", _BENCH_ARGV, 2,
+        r"^swarmcov: error: \S+bench\.toml: worlds: labels 's1 n3' and 's1_n3' give the same "
+        r"file name 's1_n3' \(",
+        _all(_bench_labels(_SCENARIO_WORLD, "s1 n3", "s1_n3"), _no_sweep)),
+    Row("benchmark-figure-names-differ-in-case", "r3.10", _BENCH_ARGV, 2,
+        r"^swarmcov: error: \S+bench\.toml: worlds: labels 'S1' and 's1' give the same file "
+        r"name 's1' \(.*letter case aside\)",
+        _all(_bench_labels(_SCENARIO_WORLD, "S1", "s1"), _no_sweep)),
+    Row("benchmark-random-folders-collide", "r3.10", _BENCH_ARGV, 2,
+        r"^swarmcov: error: \S+bench\.toml: worlds: labels 'a/b-s0' and 'a_b-s0' give the same "
+        r"file name 'a_b-s0' \(",
+        _all(_bench_labels(_RANDOM_WORLD, "a/b", "a_b"), _no_sweep)),
+]  # fmt: skip
+
+
 # ----------------------------------------------------------------------------- running
 @pytest.fixture(scope="module")
 def scheduler():

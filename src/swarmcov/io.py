@@ -14,8 +14,10 @@ and ``mkdir``). A temporary directory holds a marker file naming its owner (host
 the process's start time); :func:`remove_stale_temporaries` removes those whose owner is gone,
 and :func:`atomic_output_dir` does so in the directory it writes into. A Ctrl-C arriving while a
 temporary directory is being made or removed is held until that is done, so an interrupted
-write leaves nothing behind. A failed write raises :class:`OSError` with ``filename`` set to
-the destination (e.g. ``errno.ENOSPC`` for a full disk).
+write leaves nothing behind. An output path that is a symbolic link is followed
+(:func:`output_target`); :func:`safe_name` turns a label into a name that stays in its folder.
+A failed write raises :class:`OSError` with ``filename`` set to the destination (e.g.
+``errno.ENOSPC`` for a full disk).
 """
 
 from __future__ import annotations
@@ -42,10 +44,13 @@ __all__ = [
     "STALE_UNMARKED_S",
     "atomic_output_dir",
     "atomic_output_file",
+    "check_distinct_names",
     "check_output_dir",
     "describe_os_error",
     "interrupts_deferred",
+    "output_target",
     "remove_stale_temporaries",
+    "safe_name",
     "umask",
     "write_bytes_atomic",
     "write_files",
@@ -209,14 +214,75 @@ def _make_temporary_dir(parent: Path, name: str) -> Path:
     return tmp
 
 
+# ------------------------------------------------------------------------------ names
+#: Longest name :func:`safe_name` gives (file systems allow 255 bytes; room is left for a
+#: suffix such as ``-s<seed>`` or ``.png``).
+MAX_NAME = 100
+_NAME_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_.")
+
+
+def safe_name(text: str) -> str:
+    """``text`` as one file or folder name that stays where it is put: every character other
+    than an ASCII letter, a digit, ``-``, ``_`` or ``.`` becomes ``_``, and so does a leading
+    ``.`` (no hidden names, no ``.`` or ``..``); a name longer than :data:`MAX_NAME` keeps its
+    start and ends in ``-`` and 8 hex digits of its SHA-256. A name that is already safe is
+    kept as it is. Different texts can give the same name (``"s1 n3"`` and ``"s1_n3"``):
+    callers that name several files refuse such pairs (:func:`check_distinct_names`)."""
+    import hashlib
+
+    name = "".join(ch if ch in _NAME_CHARS else "_" for ch in text) or "_"
+    if name.startswith("."):
+        name = "_" + name[1:]
+    if len(name) > MAX_NAME:
+        digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+        name = f"{name[: MAX_NAME - 9]}-{digest}"
+    return name
+
+
+def check_distinct_names(texts: list[str], where: str) -> None:
+    """A ConfigError naming the first two of ``texts`` whose :func:`safe_name` is the same,
+    letter case aside (file systems that ignore case would hold one file for both)."""
+    seen: dict[str, str] = {}
+    for text in texts:
+        key = safe_name(text).casefold()
+        if key in seen and seen[key] != text:
+            raise ConfigError(
+                f"{where}: labels {seen[key]!r} and {text!r} give the same file name "
+                f"{safe_name(text)!r} (only letters, digits, '-', '_' and '.' are kept, letter "
+                "case aside); make them differ in those"
+            )
+        seen.setdefault(key, text)
+
+
+def output_target(path: str | os.PathLike[str]) -> Path:
+    """Where an output ``path`` writes: ``path`` itself, or where it points when it is a
+    symbolic link (the link is kept and followed). A link that points nowhere (dangling, or a
+    loop), as ``path`` or as a missing parent of it, raises a ConfigError before any work."""
+    given = Path(path)
+    probe = given
+    while True:
+        if probe.is_symlink():
+            if not probe.exists():
+                raise ConfigError(
+                    f"--out: {probe} is a symbolic link to {os.readlink(probe)}, which does not "
+                    "exist; create it, or remove the link"
+                )
+            break
+        if probe.exists() or probe.parent == probe:
+            break
+        probe = probe.parent
+    return Path(os.path.realpath(given)) if given.is_symlink() else given
+
+
 def _check_destination(path: str | os.PathLike[str]) -> Path:
     if os.fspath(path) == "":
         raise ConfigError("--out: must not be empty")
-    dest = Path(path)
+    given = Path(path)
+    dest = output_target(given)
     if dest.exists() and not dest.is_dir():
-        raise ConfigError(f"--out: {dest} exists and is not a directory")
+        raise ConfigError(f"--out: {given} exists and is not a directory")
     if dest.is_dir() and any(dest.iterdir()):
-        raise ConfigError(f"--out: {dest} exists and is not empty; choose a new directory")
+        raise ConfigError(f"--out: {given} exists and is not empty; choose a new directory")
     return dest
 
 
@@ -270,6 +336,8 @@ def atomic_output_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
     On any exception (Ctrl-C included) the temporary directory and the parents made for it are
     removed and ``path`` is untouched; an :class:`OSError` without a file name gets ``path``.
     Stale temporary directories of dead swarmcov processes beside ``path`` are removed first.
+    A symbolic link at ``path`` to an empty directory is followed: the directory it points to
+    is the one replaced (the link is kept); a dangling link is refused (:func:`output_target`).
     """
     dest = _check_destination(path)
     parent = dest.absolute().parent
@@ -331,8 +399,9 @@ def _new_temporary(dest: Path) -> Path:
 def atomic_output_file(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path in ``path``'s directory (same suffix, hidden name); when the block
     succeeds it replaces ``path`` by one rename, on any exception (Ctrl-C included) it is
-    removed; an :class:`OSError` gets ``path`` as its file name."""
-    dest = Path(path)
+    removed; an :class:`OSError` gets ``path`` as its file name. A symbolic link at ``path``
+    is followed (its target is replaced, the link kept)."""
+    dest = output_target(path)
     tmp: Path | None = None
     try:
         with interrupts_deferred():

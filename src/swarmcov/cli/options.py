@@ -19,9 +19,17 @@ class Parser(argparse.ArgumentParser):
 
 def output_path(value: str) -> str:
     """``--out``: any path but the empty one (which would silently mean the current or the
-    default directory)."""
+    default directory). A symbolic link is followed when written; one that points nowhere
+    (dangling) is refused here, before any work, by every command."""
     if not value.strip():
         raise argparse.ArgumentTypeError("must not be empty")
+    from ..errors import ConfigError
+    from ..io import output_target
+
+    try:
+        output_target(value)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--out: ")) from None
     return value
 
 

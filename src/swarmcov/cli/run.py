@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..config import apply_overrides
-from ..io import check_output_dir
+from ..io import check_output_dir, safe_name
 from .options import output_path, seed
 from .progress import progress_bar
 
@@ -15,7 +15,9 @@ __all__ = ["add_commands"]
 
 
 def _default_out(name: str, seed: int) -> Path:
-    base = Path("swarmcov-runs") / f"{Path(name).stem}-seed{seed}"
+    """``swarmcov-runs/<name>-seed<seed>`` (``-2``, ``-3``, ... when taken), the scenario's
+    name made one safe folder name."""
+    base = Path("swarmcov-runs") / f"{safe_name(Path(name).stem)}-seed{seed}"
     candidate, k = base, 1
     while candidate.exists():
         k += 1
@@ -26,9 +28,11 @@ def _default_out(name: str, seed: int) -> Path:
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..mission import run
     from ..navigation import compile_kernels, compile_notice, kernels_cached
-    from ..scenarios import load_scenario
+    from ..scenarios import load_scenario, scenario_seed
 
     config = load_scenario(args.scenario)
+    # the file's seed (a run's config.toml states it) unless --seed is given
+    seed = args.seed if args.seed is not None else (scenario_seed(args.scenario) or 0)
     overrides = list(args.set or [])
     for flag, key in (
         ("robots", "robots"),
@@ -40,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if value is not None:
             overrides.append(f"{key}={value}")
     config = apply_overrides(config, overrides)
-    out = Path(args.out) if args.out is not None else _default_out(config.name, args.seed)
+    out = Path(args.out) if args.out is not None else _default_out(config.name, seed)
     check_output_dir(out)
     if not kernels_cached():  # first run: compile before the bar starts, and say so
         if not args.quiet:
@@ -54,7 +58,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             bar.set_postfix(max_var=f"{row['max_variance']:.3f}", refresh=False)
 
     try:
-        result = run(config, seed=args.seed, progress=progress)
+        result = run(config, seed=seed, progress=progress)
     finally:
         if bar is not None:
             bar.close()
@@ -83,7 +87,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-
     r.add_argument("scenario", nargs="?", default="scenario1", help="preset name or TOML file")
     r.add_argument("--robots", type=int, help="number of robots (robots.count)")
     r.add_argument("--strategy", type=int, choices=(1, 2), help="termination strategy")
-    r.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
+    r.add_argument(
+        "--seed", type=seed, help="random seed (default: the scenario file's seed, else 0)"
+    )
     r.add_argument("--iterations", type=int, help="N_total (mission.iterations)")
     r.add_argument(
         "--var-threshold", dest="var_threshold", type=float, help="stop when max variance < X"

@@ -27,7 +27,7 @@ from .schema import (
     SensingConfig,
     WorldConfig,
 )
-from .toml import apply_overrides, parse_toml, parse_value, read_text, read_toml
+from .toml import apply_overrides, parse_toml, parse_value, read_scenario, read_text, read_toml
 
 __all__ = [
     "Config",
@@ -49,6 +49,7 @@ __all__ = [
     "SHORT_KEYS",
     "canonical_key",
     "parse_toml",
+    "read_scenario",
     "read_toml",
     "read_text",
     "parse_value",

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -80,6 +81,19 @@ class Config(BaseModel):
         return tuple(cls.model_fields)
 
     # ------------------------------------------------------------------ validation
+    @model_validator(mode="before")
+    @classmethod
+    def _absolute_paths(cls, data: Any) -> Any:
+        """A relative file path (``world.map``, ``field.file``, ``robots.positions_file``) is
+        read against the current directory and stored absolute, so that the configuration (and
+        a run's ``config.toml``) names the same file from any directory. A scenario file's
+        relative paths are read against its folder before (:func:`~.toml.read_scenario`)."""
+        if not isinstance(data, Mapping):
+            return data
+        from .toml import resolve_paths
+
+        return resolve_paths(dict(data), os.getcwd())
+
     @model_validator(mode="before")
     @classmethod
     def _legacy_decision(cls, data: Any) -> Any:
@@ -212,8 +226,15 @@ class Config(BaseModel):
             out["estimation"]["noise_variance"] = self.model_noise_variance
         return out
 
-    def to_toml(self) -> str:
-        return tomli_w.dumps(self.to_dict())
+    def to_toml(self, seed: int | None = None) -> str:
+        """The resolved configuration as TOML; with ``seed``, a top-level ``seed = N`` after
+        the description (a run's ``config.toml``: reading it back gives the run's seed, see
+        :func:`~.toml.read_scenario`)."""
+        data = self.to_dict()
+        if seed is not None:
+            head = {"name": data.pop("name"), "description": data.pop("description")}
+            data = {**head, "seed": int(seed), **data}
+        return tomli_w.dumps(data)
 
     def replace_key(self, dotted: str, value: Any) -> Config:
         """A copy with one dotted key (``section.key``, or a short key) set to ``value``."""

@@ -13,7 +13,10 @@ from .schema import PATH_KEYS
 
 __all__ = [
     "parse_toml",
+    "read_scenario",
     "read_toml",
+    "resolve_key_paths",
+    "resolve_path_value",
     "resolve_paths",
     "read_text",
     "load_toml",
@@ -52,33 +55,71 @@ def load_toml(text: str, source: str = "<string>") -> dict[str, Any]:
         raise ConfigError(f"{source}: malformed TOML: {exc}") from None
 
 
+def _split_seed(data: dict[str, Any], source: str) -> tuple[dict[str, Any], int | None]:
+    """``data`` without its top-level ``seed`` (a run's ``config.toml`` states the run's seed),
+    and the seed (None when there is none)."""
+    if "seed" not in data:
+        return data, None
+    from ..seeds import check_seed
+
+    data = dict(data)
+    return data, check_seed(data.pop("seed"), f"{source}: seed")
+
+
 def parse_toml(text: str, source: str = "<string>") -> Config:
-    """Parse TOML text into a :class:`Config`; syntax errors name the source."""
-    return Config.from_dict(load_toml(text, source))
+    """Parse TOML text into a :class:`Config`; syntax errors name the source. A top-level
+    ``seed`` is checked and left out (see :func:`read_scenario`)."""
+    return Config.from_dict(_split_seed(load_toml(text, source), source)[0])
+
+
+def resolve_path_value(folder: str | Path, value: Any) -> Any:
+    """A file path ``value`` joined to ``folder`` and made absolute when it is relative (``~``
+    expanded); anything but a non-empty string is returned as it is."""
+    if not isinstance(value, str) or not value:
+        return value
+    path = Path(value).expanduser()
+    return str(path if path.is_absolute() else Path(os.path.abspath(Path(folder) / path)))
 
 
 def resolve_paths(data: dict[str, Any], folder: str | Path) -> dict[str, Any]:
     """``data`` with every relative path of :data:`~swarmcov.config.schema.PATH_KEYS`
-    (``field.file``, ``robots.positions_file``) joined to ``folder`` and made absolute."""
+    (``world.map``, ``field.file``, ``robots.positions_file``) joined to ``folder`` and made
+    absolute."""
     out = dict(data)
     for section, key in PATH_KEYS:
         table = out.get(section)
         if isinstance(table, dict) and isinstance(table.get(key), str):
-            value = Path(table[key]).expanduser()
-            if not value.is_absolute():
-                value = Path(os.path.abspath(Path(folder) / value))
-            out[section] = {**table, key: str(value)}
+            out[section] = {**table, key: resolve_path_value(folder, table[key])}
     return out
 
 
-def read_toml(path: str | Path) -> Config:
-    """Read a scenario file (UTF-8 TOML) into a :class:`Config`; relative paths in it
-    (``field.file``, ``robots.positions_file``) are read against the file's folder and stored
+def resolve_key_paths(
+    pairs: list[tuple[str, Any]], folder: str | Path | None
+) -> list[tuple[str, Any]]:
+    """``(dotted key, value)`` pairs (canonical keys, as a sweep or benchmark file's ``set``
+    and ``grid``) with the relative path of each key naming a file (``world.map``,
+    ``field.file``, ``robots.positions_file``) joined to ``folder``; unchanged without one."""
+    if folder is None:
+        return list(pairs)
+    files = {f"{section}.{key}" for section, key in PATH_KEYS}
+    return [(k, resolve_path_value(folder, v) if k in files else v) for k, v in pairs]
+
+
+def read_scenario(path: str | Path) -> tuple[Config, int | None]:
+    """Read a scenario file (UTF-8 TOML) into a :class:`Config` and its ``seed``: the seed
+    ``swarmcov run FILE`` uses when ``--seed`` is not given (a run's ``config.toml`` states
+    the run's seed), None when the file has none. Relative paths in it (``world.map``,
+    ``field.file``, ``robots.positions_file``) are read against the file's folder and stored
     absolute."""
     p = Path(path)
     source = str(p)
-    data = load_toml(read_text(p, "scenario file"), source)
-    return Config.from_dict(resolve_paths(data, p.parent))
+    data, seed = _split_seed(load_toml(read_text(p, "scenario file"), source), source)
+    return Config.from_dict(resolve_paths(data, p.parent)), seed
+
+
+def read_toml(path: str | Path) -> Config:
+    """The configuration of :func:`read_scenario` (its seed left out)."""
+    return read_scenario(path)[0]
 
 
 def parse_value(text: str) -> Any:

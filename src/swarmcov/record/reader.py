@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config, read_toml
+from ..config import Config, read_scenario
 from ..errors import ConfigError
 from ..world import World
 from . import schema
@@ -181,9 +181,14 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
             f"RUN_DIR: {d} is not a run directory (missing {', '.join(missing)}); "
             "make one with swarmcov run --out"
         )
-    config = read_toml(d / schema.CONFIG)
+    config, config_seed = read_scenario(d / schema.CONFIG)
     world = _world(config)
     summary = _summary_fields(d / schema.SUMMARY, read_json(d / schema.SUMMARY))
+    if config_seed is not None and config_seed != summary["seed"]:
+        raise ConfigError(
+            f"{d / schema.CONFIG}: seed {config_seed} is not the seed of "
+            f"{schema.SUMMARY} ({summary['seed']}); the files are of different runs"
+        )
 
     metrics_path = d / schema.METRICS
     table = read_table(metrics_path, schema.METRIC_COLUMNS)

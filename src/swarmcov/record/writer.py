@@ -184,7 +184,7 @@ def run_files(result: Result, *, snapshot: bool = True) -> dict[str, bytes]:
     ``result.provenance`` are not empty; every other file is always there.
     """
     out = {
-        schema.CONFIG: result.config.to_toml().encode(),
+        schema.CONFIG: result.config.to_toml(seed=result.seed).encode(),
         schema.SUMMARY: json_bytes(summary(result)),
         schema.METRICS: metrics_csv(result).encode(),
         schema.MEASUREMENTS: measurements_csv(result).encode(),

@@ -15,7 +15,7 @@ from typing import Any
 
 from .. import __version__
 from ..errors import ConfigError
-from ..io import write_bytes_atomic
+from ..io import output_target, write_bytes_atomic
 from ..record import Result
 from ..viz.rundata import RunData
 from .data import DEFAULT_MAX_FRAMES, check_max_frames, replay_data
@@ -111,6 +111,7 @@ def check_output(path: str | os.PathLike[str], *, overwrite: bool = False) -> Pa
     dest = Path(path)
     if dest.suffix.lower() not in SUFFIXES:
         raise ConfigError(f"--out: must end in .html or .htm, got {str(dest)!r}")
+    dest = output_target(dest)  # a link is followed, a dangling one refused
     if dest.is_dir():
         raise ConfigError(f"--out: {dest} is a directory")
     if dest.exists() and not overwrite:

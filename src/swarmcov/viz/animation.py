@@ -22,7 +22,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from ..errors import ConfigError
-from ..io import atomic_output_file
+from ..io import atomic_output_file, output_target
 from ..record import Result
 from .figures import (
     EXPLOIT_COLOUR,
@@ -176,6 +176,7 @@ def _check(out: Path, fps: float, max_frames: int, field: str, trail: float) -> 
     suffix = out.suffix.lower()
     if suffix not in SUFFIXES:
         raise ConfigError(f"--out: must end with .mp4 or .gif, got {out.name!r}")
+    out = output_target(out)  # a link is followed, a dangling one refused
     if not out.parent.is_dir():
         raise ConfigError(f"--out: directory {out.parent} does not exist")
     if out.is_dir():

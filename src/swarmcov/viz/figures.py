@@ -20,7 +20,7 @@ from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 
 from ..errors import ConfigError
-from ..io import write_bytes_atomic
+from ..io import output_target, write_bytes_atomic
 from ..record import Result
 from ..world.shapes import polygons_of
 from . import FORMATS
@@ -374,6 +374,7 @@ def plot_run(
         dest = run.directory / "figures"
     else:
         raise ConfigError("--out: required to plot a result that was not read from a directory")
+    output_target(dest)  # a link to a directory is followed, a dangling one refused
     if dest.exists() and not dest.is_dir():
         raise ConfigError(f"--out: {dest} exists and is not a directory")
     dest.mkdir(parents=True, exist_ok=True)

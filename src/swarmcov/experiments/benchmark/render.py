@@ -15,18 +15,21 @@ from typing import Any
 
 import numpy as np
 
-from ...io import write_bytes_atomic, write_text_atomic
+from ...io import safe_name, write_bytes_atomic, write_text_atomic
 from ..stats import t_halfwidth
 from .analysis import mark_column, paired_vs_best, ranking, wall_times
 from .spec import Benchmark
 
-__all__ = ["curve_figure", "render_report", "report_tables"]
+__all__ = ["curve_figure", "figure_path", "render_report", "report_tables"]
 
 _FIGURES = "figures"
 
 
-def _slug(label: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)
+def figure_path(world: str) -> str:
+    """The figure of a world, relative to the benchmark directory: ``figures/<name>.png``, the
+    label made one safe file name (:func:`swarmcov.io.safe_name`; the benchmark file refuses
+    labels that give the same name)."""
+    return f"{_FIGURES}/{safe_name(world)}.png"
 
 
 def curve_figure(curves, world: str, order: list[str]) -> bytes:
@@ -229,7 +232,7 @@ def render_report(bench: Benchmark, results, curves, out: Path) -> list[Path]:
         if curves[curves["world"] == world].empty:
             continue
         png = curve_figure(curves, world, order)
-        name = f"{_FIGURES}/{_slug(world)}.png"
+        name = figure_path(world)
         written.append(write_bytes_atomic(out / name, png))
         figures.append((world, name, png))
     tables = report_tables(bench, results)

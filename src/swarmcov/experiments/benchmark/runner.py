@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
-from ...io import atomic_output_file, write_json
+from ...io import atomic_output_file, output_target, write_json
 from ..sweep import SweepOutcome, run_sweep
 from ..sweep.runner import check_same_sweep, check_scheduler_address
 from .analysis import collect
@@ -50,6 +50,7 @@ class BenchmarkOutcome:
 
 
 def _prepare(out: Path) -> None:
+    output_target(out)  # a link to a directory is followed, a dangling one refused
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():

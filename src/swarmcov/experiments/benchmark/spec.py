@@ -43,7 +43,9 @@ from pathlib import Path
 from typing import Any
 
 from ...config import Config, canonical_key
+from ...config.toml import resolve_key_paths
 from ...errors import ConfigError
+from ...io import check_distinct_names, safe_name
 from ...scenarios import list_scenarios, load_scenario
 from ...seeds import SEED_RANGE, is_seed
 from ..sweep.spec import RunSpec, Sweep, run_id
@@ -79,10 +81,10 @@ class WorldEntry:
     drawn: Any = None  # swarmcov.scenarios.random_world.RandomWorld
 
     def placed(self, root: Path, fixed: tuple[tuple[str, Any], ...]) -> WorldEntry:
-        """A drawn world with its files in ``root / label`` (others unchanged)."""
+        """A drawn world with its files in ``root / safe_name(label)`` (others unchanged)."""
         if self.drawn is None:
             return self
-        config = _apply(world_config(self.drawn, root / self.label), fixed, "set")
+        config = _apply(world_config(self.drawn, root / safe_name(self.label)), fixed, "set")
         return replace(self, config=_apply(config, self.overrides, f"world {self.label!r}"))
 
 
@@ -139,7 +141,8 @@ class Benchmark:
         return [w for w in self.worlds if w.drawn is not None]
 
     def with_world_root(self, root: str | Path) -> Benchmark:
-        """The benchmark with its random worlds' files in ``root/<label>/`` (absolute)."""
+        """The benchmark with its random worlds' files in ``root/<label>/`` (absolute; the label
+        made a safe folder name, :func:`swarmcov.io.safe_name`)."""
         root = Path(root).absolute()
         worlds = tuple(w.placed(root, self.fixed) for w in self.worlds)
         return replace(self, worlds=worlds, world_root=root)
@@ -152,7 +155,7 @@ class Benchmark:
         root = self.world_root
         if root is None:
             raise ConfigError(f"{self.source}: the random worlds have no folder yet")
-        write_worlds([(w.label, w.drawn, root / w.label) for w in self.random_worlds])
+        write_worlds([(w.label, w.drawn, root / safe_name(w.label)) for w in self.random_worlds])
 
     @property
     def horizon(self) -> float:
@@ -237,7 +240,7 @@ def _world_manifest(w: WorldEntry, root: Path | None) -> dict[str, Any]:
     if w.random is not None:
         out.update(random=w.random.table(), seed=w.world_seed)
         if root is not None:
-            out["folder"] = str(root / w.label)
+            out["folder"] = str(root / safe_name(w.label))
     return out
 
 
@@ -253,10 +256,13 @@ def _flatten(table: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
-def _overrides(value: Any, where: str) -> tuple[tuple[str, Any], ...]:
+def _overrides(value: Any, where: str, base: Path | None) -> tuple[tuple[str, Any], ...]:
+    """A ``set`` table as canonical ``(key, value)`` pairs; a relative file path (``world.map``,
+    ``field.file``, ...) is read against ``base``, the benchmark file's folder."""
     if not isinstance(value, dict):
         raise ConfigError(f"{where}: must be a table of key = value, got {value!r}")
-    return tuple((canonical_key(k), v) for k, v in _flatten(value))
+    pairs = [(canonical_key(k), v) for k, v in _flatten(value)]
+    return tuple(resolve_key_paths(pairs, base))
 
 
 def _apply(config: Config, overrides: tuple[tuple[str, Any], ...], where: str) -> Config:
@@ -328,7 +334,7 @@ def _world(item: Any, k: int, fixed, base_dir: Path | None, source: str) -> list
             if "scenario" in item
             else f"{where}.scenario: required (a preset name or a scenario file), or random"
         )
-    overrides = _overrides(item.get("set", {}), f"{where}.set")
+    overrides = _overrides(item.get("set", {}), f"{where}.set", base_dir)
     label = item.get("label", item.get("scenario", "random"))
     if not isinstance(label, str) or not label:
         raise ConfigError(f"{where}.label: must be a non-empty string, got {label!r}")
@@ -346,13 +352,13 @@ def _world(item: Any, k: int, fixed, base_dir: Path | None, source: str) -> list
     for seed in _seeds(item["seeds"], f"{where}.seeds"):
         drawn = draw(spec, seed, f"{where}.random (seed {seed})")
         name = f"{label}-s{seed}"
-        config = _apply(world_config(drawn, UNPLACED / name), fixed, f"{source}: set")
+        config = _apply(world_config(drawn, UNPLACED / safe_name(name)), fixed, f"{source}: set")
         config = _apply(config, overrides, f"{where}.set")
         out.append(WorldEntry(name, "random", config, overrides, spec, seed, drawn))
     return out
 
 
-def _controller(item: Any, k: int, source: str) -> ControllerEntry:
+def _controller(item: Any, k: int, source: str, base: Path | None) -> ControllerEntry:
     where = f"{source}: controllers[{k}]"
     if not isinstance(item, dict):
         raise ConfigError(f"{where}: must be a table")
@@ -362,7 +368,7 @@ def _controller(item: Any, k: int, source: str) -> ControllerEntry:
     label = item.get("label", name)
     if not isinstance(label, str) or not label:
         raise ConfigError(f"{where}.label: must be a non-empty string, got {label!r}")
-    overrides = _overrides(item.get("set", {}), f"{where}.set")
+    overrides = _overrides(item.get("set", {}), f"{where}.set", base)
     params = tuple((k2, v) for k2, v in item.items() if k2 not in ("name", "label", "set"))
     return ControllerEntry(label, name, params, overrides)
 
@@ -387,14 +393,16 @@ def parse_benchmark(
     step = data.get("curve_step", 1.0)
     if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
         raise ConfigError(f"{source}: curve_step: must be a time > 0 (s), got {step!r}")
-    fixed = _overrides(data.get("set", {}), f"{source}: set")
     base = Path(base_dir) if base_dir is not None else None
+    fixed = _overrides(data.get("set", {}), f"{source}: set", base)
     for key in ("worlds", "controllers"):
         if not isinstance(data[key], list) or not data[key]:
             raise ConfigError(f"{source}: {key}: must be a non-empty array of tables [[{key}]]")
     worlds = [e for k, w in enumerate(data["worlds"]) for e in _world(w, k, fixed, base, source)]
-    controllers = [_controller(c, k, source) for k, c in enumerate(data["controllers"])]
+    controllers = [_controller(c, k, source, base) for k, c in enumerate(data["controllers"])]
     _labelled(worlds, f"{source}: worlds")
+    # a world's label names its figure and a random world's folder: no two may share one
+    check_distinct_names([w.label for w in worlds], f"{source}: worlds")
     _labelled(controllers, f"{source}: controllers")
     bench = Benchmark(
         worlds=tuple(worlds),

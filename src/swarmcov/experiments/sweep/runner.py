@@ -38,7 +38,13 @@ from typing import Any
 from ...config import Config
 from ...config.rules import show
 from ...errors import ConfigError
-from ...io import remove_stale_temporaries, write_bytes_atomic, write_json, write_text_atomic
+from ...io import (
+    output_target,
+    remove_stale_temporaries,
+    write_bytes_atomic,
+    write_json,
+    write_text_atomic,
+)
 from ...record import load_run, schema, write_files
 from ...record.reader import read_json
 from ...record.writer import summary as run_summary
@@ -178,6 +184,7 @@ def _worker_version() -> str:
 
 # ------------------------------------------------------------------------------- directory
 def _prepare_directory(out: Path) -> None:
+    output_target(out)  # a link to a directory is followed, a dangling one refused
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a directory")
     if out.is_dir():

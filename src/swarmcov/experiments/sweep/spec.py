@@ -31,6 +31,7 @@ from typing import Any
 from ...config import SHORT_KEYS, Config, check_resources, read_text
 from ...config import canonical_key as config_canonical_key
 from ...config.schema import SECTIONS, check_section_key
+from ...config.toml import resolve_key_paths
 from ...errors import ConfigError
 from ...scenarios import list_scenarios, load_scenario
 from ...seeds import SEED_RANGE, is_seed
@@ -288,7 +289,7 @@ def parse_sweep(
         if dotted in owner:
             raise ConfigError(f"{source}: set.{key}: {dotted} is already set as {owner[dotted]}")
         owner[dotted] = f"set.{key}"
-        fixed.append((dotted, value))
+        fixed.extend(resolve_key_paths([(dotted, value)], base_path))
     try:  # together, so that keys that depend on each other may come in any order
         config = config.replace_keys(fixed)
     except ConfigError as exc:
@@ -310,6 +311,7 @@ def parse_sweep(
         if len(set(keys)) != len(keys):
             dup = next(v for v, k in zip(values, keys, strict=True) if keys.count(k) > 1)
             raise ConfigError(f"{where}: value {dup!r} is listed twice")
+        values = [v for _, v in resolve_key_paths([(dotted, v) for v in values], base_path)]
         for value in values:
             try:
                 config.replace_key(dotted, value)
