@@ -459,3 +459,30 @@ def test_any_stage_table_takes_its_entrys_parameters():
         registry.unregister("strategy", "every")
     with pytest.raises(AttributeError):
         _ = Config().mission.every
+
+
+# The overrides that give each error docs/configuration.md quotes under "## Errors", by key path.
+DOCUMENTED_ERRORS = {
+    "robots.radius": ["robots.radius=-1"],
+    "world.spacingg": ["world.spacingg=0.1"],
+    "navigation.timeout": ["navigation.timeout=0.01"],
+    "robots.positions[1]": [
+        "robots.count=2",
+        'robots.start="positions"',
+        "robots.positions=[[0.5, 0.5], [0.53, 0.5]]",
+    ],
+}
+
+
+def test_the_errors_docs_quote_are_the_ones_printed():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "configuration.md").read_text(encoding="utf-8")
+    section = text.split("\n## Errors\n", 1)[1].split("\n## ", 1)[0]
+    quoted = [line[4:] for line in section.splitlines() if line.startswith("    ")]
+    assert sorted(line.split(":")[0] for line in quoted) == sorted(DOCUMENTED_ERRORS)
+    for line in quoted:
+        sets = DOCUMENTED_ERRORS[line.split(":")[0]]
+        with pytest.raises(ConfigError) as info:
+            apply_overrides(load_scenario("scenario1"), sets)
+        assert str(info.value) == line
