@@ -51,7 +51,16 @@ def test_readme_and_docs_match_their_data():
         )
         assert rendered == text
     # the README's timing and ranking tables are among the regions
-    for needed in ("targets", "gp", "gp-scale", "navigator", "blocks", "mission", "ranking"):
+    for needed in (
+        "targets",
+        "cc-mission",
+        "gp",
+        "gp-scale",
+        "navigator",
+        "blocks",
+        "mission",
+        "ranking",
+    ):
         assert needed in names
     assert set(names) <= set(gen.REGIONS)
 
