@@ -12,6 +12,10 @@ Each iteration ``j`` (:meth:`Mission.step`):
 4. **Planning**: line of sight, else A* waypoints.
 5. **Navigation**: navigator steps until the strategy ends the iteration or the timeout.
 
+:meth:`Mission.observe` runs 1 and 2 and returns the controller's
+:class:`~swarmcov.controllers.Observation`; :meth:`Mission.act` takes a decision and runs 4, 5
+and the recording; :meth:`Mission.step` is ``act(controller.decide(observe()))``.
+
 The mission ends after ``mission.iterations`` iterations, as soon as mission time reaches
 ``mission.time_limit_s`` (mid-iteration if need be), when the strategy says so, or right after
 the measurement of an iteration whose maximum posterior variance over the swarm's reachable free
@@ -25,25 +29,25 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from .. import registry
 from ..config import Config, check_resources
-from ..controllers import Observation
-from ..errors import ConfigError
+from ..controllers import Decision, Observation
 from ..estimation import resolve_method
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes, segment_clear
 from ..record import METRIC_COLUMNS, Result, provenance
 from ..seeds import check_seed
 from ..sensing import Measurements
-from ..world import World, check_positions, pack_positions
 from ..world.precision import check_precision
+from .atomic import checkpoint, roll_back
+from .blas import one_blas_thread
+from .decision import check_decision
 from .recorder import STALL_FRACTION, STALL_WINDOW, Recorder
+from .setup import Space, build_world, start_positions
 from .state import MissionState, readonly
 from .strategies import STRATEGY_NUMBERS
 
@@ -51,64 +55,8 @@ __all__ = ["Mission", "Space", "build_world", "run", "start_positions"]
 
 ProgressCallback = Callable[[int, int, dict[str, float]], None]
 
-_BLAS: list[ThreadpoolController] = []
-
 #: Navigation steps between two looks for robots held behind an obstacle (:meth:`_reroute`).
 REROUTE_STEPS = STALL_WINDOW // 4
-
-
-def _one_blas_thread():
-    """A context in which BLAS runs on one thread (the controller is built once per process)."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
-
-
-def build_world(config: Config) -> World:
-    """The world of ``config``: domain, grid and obstacles of every kind."""
-    return World.from_config(config.world)
-
-
-def start_positions(config: Config, world: World) -> np.ndarray:
-    """The robots' start positions ``(n, 2)``, validated (``start = "file"``: read from
-    ``robots.positions_file``, whose number of positions must equal ``robots.count``)."""
-    rc = config.robots
-    if rc.start == "positions":
-        pos = np.asarray(rc.positions, dtype=float).reshape(-1, 2)
-    elif rc.start == "file":
-        from ..field.coverage_control import read_positions
-
-        if rc.positions_file is None:
-            raise ConfigError("robots.positions_file: required with robots.start = 'file'")
-        pos = read_positions(rc.positions_file, "robots.positions_file")
-        if len(pos) != rc.count:
-            raise ConfigError(
-                f"robots.count: must equal the number of positions in robots.positions_file "
-                f"{rc.positions_file} ({len(pos)}), got {rc.count}"
-            )
-    else:
-        center = None if rc.center is None else np.asarray(rc.center, dtype=float)
-        pos = pack_positions(world, rc.count, rc.radius, rc.clearance, center)
-    try:
-        check_positions(world, pos, rc.radius)
-    except ConfigError as exc:
-        if rc.start != "file":
-            raise
-        where = f"robots.positions_file: {rc.positions_file}: position "
-        raise ConfigError(str(exc).replace("robots.positions", where, 1)) from None
-    return pos
-
-
-@dataclass(frozen=True)
-class Space:
-    """The swarm's space: ``components (ny, nx)`` int (the planner's, 0 unreachable),
-    ``reachable`` bool (reachable cells of the components the robots start in: a pocket cut off
-    by obstacles can be neither explored nor exploited, and its prior variance would otherwise
-    block the variance threshold forever) and ``reachable_free`` (reachable and free)."""
-
-    components: np.ndarray
-    reachable: np.ndarray
-    reachable_free: np.ndarray
 
 
 def _check_seed(seed: Any) -> int:
@@ -127,6 +75,15 @@ class Mission:
     ...     print(record["iteration"], record["max_variance"])
     >>> mission.result().save("runs/s1")                            # doctest: +SKIP
 
+    An iteration is two halves, :meth:`observe` (the measurement, the estimate and the
+    partition) and :meth:`act` (the planning, the navigation and the recording), and
+    :meth:`step` is ``act(controller.decide(observe()))``; a decision made outside the mission
+    (a learning agent's) goes between them:
+
+    >>> while not mission.done:                                     # doctest: +SKIP
+    ...     observation = mission.observe()
+    ...     row = mission.act(my_goals(observation))                # (n, 2) goals
+
     The stages are built from the registry by the names in ``config``. The mission's linear
     algebra runs on one BLAS thread, whatever the process's setting: a multi-threaded BLAS may
     sum in another order, and the last bits it changes grow into other trajectories over a long
@@ -142,7 +99,7 @@ class Mission:
         self.seed = _check_seed(seed)
         check_resources(config)  # refuse, before any work, a run that cannot fit in memory
         self._wall0 = time.perf_counter()
-        with _one_blas_thread():
+        with one_blas_thread():
             self._build()
 
     # ------------------------------------------------------------------ construction
@@ -214,6 +171,8 @@ class Mission:
         )
         self._below_threshold = False
         self._posterior_stale = False
+        # the observation of the iteration under way and what it logs, between observe and act
+        self._pending: tuple[Observation, dict[str, np.ndarray]] | None = None
         self._along: list[Measurements] = []
 
     # ------------------------------------------------------------------ public view
@@ -230,8 +189,10 @@ class Mission:
     @property
     def done(self) -> bool:
         """Whether the iteration count, the variance threshold, the time limit or the strategy
-        has ended the mission."""
+        has ended the mission (never while an observed iteration waits for :meth:`act`)."""
         s, mc = self._state, self.config.mission
+        if self._pending is not None:
+            return False
         if self._below_threshold or s.iteration >= mc.iterations:
             return True
         if mc.time_limit_s is not None and s.time_s >= mc.time_limit_s:
@@ -244,7 +205,10 @@ class Mission:
 
     # ------------------------------------------------------------------ one iteration
     def step(self) -> dict[str, Any]:
-        """Run one iteration of Algorithm 1 and return its metrics row.
+        """Run one iteration of Algorithm 1 and return its metrics row: the two halves of
+        the iteration with the mission's own controller between them,
+        ``act(controller.decide(observe()))`` (the controller is not asked once the variance
+        threshold is met: :attr:`decision_needed`).
 
         A step is all or nothing: when it raises (a stage's error, a ``KeyboardInterrupt``),
         the mission is rolled back to where it was before the step (the state, the random
@@ -252,21 +216,83 @@ class Mission:
         stepping again gives the bytes of a run that was never interrupted. The estimator, once
         the step has reached it, is rebuilt by replaying its calls (as long as the estimation
         so far took). If the roll-back itself is interrupted, the mission is broken: every
-        later ``step``, ``run``, ``result`` and ``state`` raises ``RuntimeError``.
+        later ``step``, ``observe``, ``act``, ``run``, ``result`` and ``state`` raises
+        ``RuntimeError``.
+        """
+        self._check_can_observe("step")
+        with one_blas_thread():
+            return self._atomic(self._step)
+
+    def observe(self) -> Observation:
+        """The first half of an iteration: the measurement, the estimate and the partition.
+        Returns what the controller would see (read-only views into the mission, valid until
+        the :meth:`act` that completes the iteration); the iteration then waits for
+        :meth:`act`. All or nothing, as :meth:`step`: when it raises, the mission is as before.
+
+        >>> observation = mission.observe()                 # doctest: +SKIP
+        >>> row = mission.act(observation.centroids)        # every robot to its centroid
+        """
+        self._check_can_observe("observe")
+        with one_blas_thread():
+            return self._atomic(self._observe)
+
+    def act(self, decision: Decision | np.ndarray | None) -> dict[str, Any]:
+        """The second half of an iteration: the planning, the navigation and the recording,
+        toward ``decision``; returns the iteration's metrics row, as :meth:`step` does.
+
+        ``decision``: a :class:`~swarmcov.controllers.Decision` (``goals (n, 2)`` real and
+        finite, in domain coordinates; ``explore (n,)`` bool, recorded), or the goals alone
+        (recorded with ``explore`` False). A goal that a robot cannot stand on, or that lies in
+        another connected component than the robot, is moved to the nearest reachable cell
+        centre of the robot's component, and the navigator keeps the robots apart and off the
+        obstacles whatever the goals are. Once the variance threshold is met at the
+        observation (:attr:`decision_needed` False) every robot stays: ``decision`` may be
+        None, and a decision given is checked, then not used.
+
+        The decision is checked before any work (``ValueError`` or ``TypeError`` naming what is
+        wrong); ``RuntimeError`` without a pending :meth:`observe`. All or nothing, as
+        :meth:`step`: when it raises, the mission is as it was after :meth:`observe`, still
+        waiting for its decision.
         """
         self._check_usable()
+        if self._pending is None:
+            raise RuntimeError(
+                "mission.act: no observation is waiting for a decision; call observe() first"
+            )
+        n, it = len(self._state.positions), self._state.iteration + 1
+        checked = check_decision(decision, n, self.decision_needed, it)
+        with one_blas_thread():
+            return self._atomic(self._act, checked)
+
+    @property
+    def decision_needed(self) -> bool:
+        """Whether :meth:`act` needs a decision: an observation is pending and the variance
+        threshold was not met at its measurement."""
+        return self._pending is not None and not self._below_threshold
+
+    def _check_can_observe(self, call: str) -> None:
+        self._check_usable()
+        if self._pending is not None:
+            it = self._pending[0].iteration
+            raise RuntimeError(
+                f"mission.{call}: iteration {it} was observed and waits for act(decision); "
+                "observe() again only after act()"
+            )
         if self.done:
             raise RuntimeError("mission: already done; build a new Mission to run again")
-        saved = self._checkpoint()
+
+    def _atomic(self, call: Callable[..., Any], *args: Any) -> Any:
+        """``call(*args)``, rolled back when it raises (see :meth:`step`)."""
+        saved = checkpoint(self)
         try:
-            return self._step()
+            return call(*args)
         except BaseException:
             it = saved["state"].iteration + 1
             self._broken = (
                 f"mission: iteration {it} was interrupted and could not be rolled back; "
                 "build a new Mission"
             )
-            self._roll_back(saved)
+            roll_back(self, saved)
             self._broken = None
             raise
 
@@ -281,45 +307,6 @@ class Mission:
             self.strategy,
         )
 
-    def _checkpoint(self) -> dict[str, Any]:
-        """What :meth:`_roll_back` restores; nothing large is copied."""
-        return {
-            "state": replace(self._state),
-            "rng": self.rng.bit_generator.state,
-            "recorder": self.recorder.checkpoint(),
-            "estimator_calls": len(self._estimator_calls),
-            "flags": (self._below_threshold, self._posterior_stale, self._along),
-            "stages": [
-                dict(vars(stage)) if hasattr(stage, "__dict__") else None
-                for stage in self._stages()
-            ],
-        }
-
-    def _roll_back(self, saved: dict[str, Any]) -> None:
-        for f in fields(self._state):
-            setattr(self._state, f.name, getattr(saved["state"], f.name))
-        self.rng.bit_generator.state = saved["rng"]
-        self.recorder.restore(saved["recorder"])
-        self._below_threshold, self._posterior_stale, self._along = saved["flags"]
-        for stage, attributes in zip(self._stages(), saved["stages"], strict=True):
-            if attributes is not None:
-                vars(stage).clear()
-                vars(stage).update(attributes)
-        n = saved["estimator_calls"]
-        if len(self._estimator_calls) > n:  # the step reached the estimator: replay its calls
-            del self._estimator_calls[n:]
-            measurements = self.recorder.measurements
-            with _one_blas_thread():
-                estimator = self._new_estimator()
-                for call in self._estimator_calls:
-                    if call is None:
-                        estimator.grid_mean_variance()
-                    else:
-                        rows = measurements[call[0] : call[1]]
-                        points = np.ascontiguousarray(rows[:, 2:4])
-                        estimator.add(points, np.ascontiguousarray(rows[:, 4]))
-            self.estimator = estimator
-
     def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
         """Record measurements and add them to the estimator."""
         first = len(self.recorder.measurements)
@@ -333,22 +320,42 @@ class Mission:
         return mean, var
 
     def _step(self) -> dict[str, Any]:
+        observation = self._observe()
+        decision = None
+        if not self._below_threshold:
+            with self.recorder.timed("partition"):
+                decision = self.controller.decide(observation, self.rng)
+        return self._act(decision)
+
+    def _observe(self) -> Observation:
         it = self._state.iteration + 1
         rec = self.recorder
         rec.start_iteration(self._state.positions)
-        with _one_blas_thread():
-            with rec.timed("estimation"):
-                self._estimate(it)
-            with rec.timed("partition"):
-                self._decide(it)
-            with rec.timed("planning"):
-                self._plan(it)
-            with rec.timed("navigation"):
-                self._navigate(it)
-            with rec.timed("estimation"):
-                self._measure_along(it)
-            self._state.iteration = it
-            return rec.row(self)
+        with rec.timed("estimation"):
+            self._estimate(it)
+        with rec.timed("partition"):
+            observation, history = self._partition(it)
+        self._pending = (observation, history)
+        return observation
+
+    def _act(self, decision: Decision | None) -> dict[str, Any]:
+        assert self._pending is not None  # checked by act(); step() has just observed
+        it = self._state.iteration + 1
+        s, rec = self._state, self.recorder
+        if not self._below_threshold:  # once the threshold is met every robot stays
+            assert decision is not None
+            s.goals, s.explore = decision.goals, decision.explore
+            s.generators = s.centroids
+        rec.log(**self._pending[1])
+        with rec.timed("planning"):
+            self._plan(it)
+        with rec.timed("navigation"):
+            self._navigate(it)
+        with rec.timed("estimation"):
+            self._measure_along(it)
+        s.iteration = it
+        self._pending = None
+        return rec.row(self)
 
     def _estimate(self, it: int) -> None:
         s = self._state
@@ -365,8 +372,11 @@ class Mission:
         self._state.variance = var.reshape(self.world.shape)
         self._posterior_stale = False
 
-    def _decide(self, it: int) -> None:
-        """Partition and controller; once the variance threshold is met every robot stays."""
+    def _partition(self, it: int) -> tuple[Observation, dict[str, np.ndarray]]:
+        """The partition, and the observation a controller decides on; once the variance
+        threshold is met every robot stays. Also what the iteration logs of them (logged by
+        :meth:`_act`, so that a result taken while a decision is pending holds the completed
+        iterations)."""
         s, n = self._state, len(self._state.positions)
         gens = self.partition.generators(it, s.positions, s.generators)
         robot_comp = self.planner.components_of(s.positions)
@@ -382,15 +392,13 @@ class Mission:
             cells = self.partition.split(gens, density, self.space.reachable, robot_comp)
             s.labels, s.raw_centroids = cells.labels, cells.raw_centroids
             s.centroids, s.moved = cells.centroids, cells.moved
-            decision = self.controller.decide(self._observation(it, density, robot_comp), self.rng)
-            s.goals, s.explore = decision.goals, decision.explore
-            s.generators = s.centroids
-        self.recorder.log(
-            generators=np.asarray(gens, dtype=float),
-            labels=s.labels.astype(np.int32),
-            mean=s.mean.astype(np.float32),
-            variance=s.variance.astype(np.float32),
-        )
+        history = {
+            "generators": np.asarray(gens, dtype=float),
+            "labels": s.labels.astype(np.int32),
+            "mean": s.mean.astype(np.float32),
+            "variance": s.variance.astype(np.float32),
+        }
+        return self._observation(it, density, robot_comp), history
 
     def _observation(self, it: int, density: np.ndarray, robot_comp: np.ndarray) -> Observation:
         s, rc = self._state, self.config.robots
@@ -436,6 +444,7 @@ class Mission:
         cost_every = self.config.metrics.cost_every_steps
         origin, local = self._frame()
         mark = s.positions  # the positions REROUTE_STEPS steps ago, for _reroute
+        squeeze = 0  # steps left to take with the navigator of no clearance
         for step in range(1, steps + 1):
             targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
@@ -443,11 +452,13 @@ class Mission:
             preferred = np.where(
                 speed > nc.v_max, preferred * (nc.v_max / np.maximum(speed, 1e-300)), preferred
             )
+            navigator = self._squeezer() if squeeze > 0 else self.navigator
+            squeeze -= 1
             if origin is None:
-                s.velocities = self.navigator.step(s.positions, s.velocities, preferred)
+                s.velocities = navigator.step(s.positions, s.velocities, preferred)
                 s.positions = s.positions + s.velocities * nc.dt
             else:  # integrated relative to the navigator's origin, rounded to the world's once
-                s.velocities = self.navigator.step(local, s.velocities, preferred)
+                s.velocities = navigator.step(local, s.velocities, preferred)
                 local = local + s.velocities * nc.dt
                 s.positions = origin + local
             s.steps += 1
@@ -463,7 +474,8 @@ class Mission:
             )
             s.arrived = np.linalg.norm(s.positions - s.goals, axis=1) < nc.delta
             if step % REROUTE_STEPS == 0:
-                padded, route_index = self._reroute(padded, route_index, mark)
+                padded, route_index, held = self._reroute(padded, route_index, mark)
+                squeeze = REROUTE_STEPS if held else squeeze
                 mark = s.positions
             if self.strategy.iteration_over(s.arrived, step):
                 break
@@ -482,28 +494,39 @@ class Mission:
 
     def _reroute(
         self, padded: PaddedRoutes, index: np.ndarray, mark: np.ndarray
-    ) -> tuple[PaddedRoutes, np.ndarray]:
-        """New routes, from where they stand, for the robots that are short of their goal, have
-        moved less than a stall's speed since ``mark`` (:data:`REROUTE_STEPS` steps ago) and no
-        longer see their current waypoint: the segment to it passes closer than a radius to
-        an obstacle. A route's waypoint is passed once the next one is in sight; a robot then
-        pushed back (by the robots it avoids) behind the obstacle it had seen past would press
-        against it forever, toward a waypoint it can no longer reach straight. Checked every
-        quarter of the stall window, a robot so held is on its way again before it would count
-        as stalled."""
+    ) -> tuple[PaddedRoutes, np.ndarray, bool]:
+        """Unstick the robots short of their goal that moved less than a stall's speed since
+        ``mark`` (:data:`REROUTE_STEPS` steps ago); returns the routes, the route index and
+        whether the next steps squeeze (:meth:`_squeezer`).
+
+        - One that no longer sees its current waypoint (the segment to it passes closer than a
+          radius to an obstacle) gets a new route from where it stands. A route's waypoint is
+          passed once the next one is in sight; a robot then pushed back (by the robots it
+          avoids) behind the obstacle it had seen past would press against it forever, toward
+          a waypoint it can no longer reach straight.
+        - One that sees it in a standstill of the swarm (every robot still, those at their goal
+          too) is held by the others and by the clearance they all keep (two robots at a door,
+          each ``r + c`` from a jamb and ``2 (r + c)`` from the other, neither yielding; one
+          among parked robots near its goal): the next :data:`REROUTE_STEPS` steps are taken
+          without the clearance margin, which the safety projection does not need (it keeps
+          ``2 r`` between robots and ``r`` from obstacles).
+
+        Checked every quarter of the stall window, a robot so held is on its way again before it
+        would count as stalled."""
         s = self._state
         slow = self.recorder.stall_distance * (REROUTE_STEPS / STALL_WINDOW)
-        still = ~s.arrived & (np.linalg.norm(s.positions - mark, axis=1) < slow)
-        rows = np.flatnonzero(still)
+        still = np.linalg.norm(s.positions - mark, axis=1) < slow
+        rows = np.flatnonzero(still & ~s.arrived)
         if not len(rows):
-            return padded, index
+            return padded, index, False
         radius = self.config.robots.radius
         seen = segment_clear(
             s.positions[rows], padded.targets(index)[rows], self.world.obstacle_set, radius
         )
+        squeeze = bool(np.all(still) and np.any(seen))
         lost = rows[~seen]
         if not len(lost):
-            return padded, index
+            return padded, index, squeeze
         routes = list(s.routes)
         new = self.planner.plan_many(s.positions[lost], s.goals[lost])
         for k, route in zip(lost, new, strict=True):
@@ -511,7 +534,15 @@ class Mission:
         s.routes = tuple(routes)
         index = index.copy()
         index[lost] = 0
-        return PaddedRoutes(s.routes), index
+        return PaddedRoutes(s.routes), index, squeeze
+
+    def _squeezer(self) -> Any:
+        """The navigator of this configuration with ``robots.clearance = 0`` (made once)."""
+        if getattr(self, "_squeezing", None) is None:
+            c = self.config
+            entry = registry.get("navigator", c.navigation.navigator, key="navigation.navigator")
+            self._squeezing = entry.factory(c.replace_keys({"robots.clearance": 0.0}), self.world)
+        return self._squeezing
 
     def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
         """The navigator's origin (``None``: it takes world coordinates) and the positions
@@ -544,7 +575,7 @@ class Mission:
     def run(self, progress: ProgressCallback | None = None) -> Result:
         """Step until done and return the :class:`Result`. ``progress(iteration, total, row)``
         is called after every iteration."""
-        with _one_blas_thread():
+        with one_blas_thread():
             for row in self:
                 if progress is not None:
                     progress(row["iteration"], self.config.mission.iterations, row)
@@ -557,7 +588,7 @@ class Mission:
         rec.flush()  # (a no-op unless a step was interrupted: its steps count too)
         mean, var = s.mean, s.variance
         if self._posterior_stale:  # measurements taken along the last iteration's trajectories
-            with _one_blas_thread():
+            with one_blas_thread():
                 m, v = self._posterior()
             mean, var = m.reshape(world.shape), v.reshape(world.shape)
         logs = rec.logs

@@ -1,0 +1,67 @@
+"""All or nothing: what :class:`~swarmcov.Mission` saves before a call that changes it
+(:meth:`~swarmcov.Mission.step`, :meth:`~swarmcov.Mission.observe`,
+:meth:`~swarmcov.Mission.act`) and restores when that call raises.
+
+Nothing large is copied: the state's arrays are replaced, never changed in place, so a shallow
+copy of the record keeps them; the recorder cuts its lists back to their saved lengths; the
+stages' attributes are restored from a shallow copy of their ``__dict__``. The estimator, once
+the call has reached it, is rebuilt by replaying its calls (as long as the estimation so far
+took), which gives its state bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .blas import one_blas_thread
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .engine import Mission
+
+__all__ = ["checkpoint", "roll_back"]
+
+
+def checkpoint(mission: Mission) -> dict[str, Any]:
+    """What :func:`roll_back` restores."""
+    m = mission
+    return {
+        "state": replace(m._state),
+        "rng": m.rng.bit_generator.state,
+        "recorder": m.recorder.checkpoint(),
+        "estimator_calls": len(m._estimator_calls),
+        "flags": (m._below_threshold, m._posterior_stale, m._along, m._pending),
+        "stages": [
+            dict(vars(stage)) if hasattr(stage, "__dict__") else None for stage in m._stages()
+        ],
+    }
+
+
+def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
+    """Back to ``saved`` (a :func:`checkpoint` of ``mission``)."""
+    m = mission
+    for f in fields(m._state):
+        setattr(m._state, f.name, getattr(saved["state"], f.name))
+    m.rng.bit_generator.state = saved["rng"]
+    m.recorder.restore(saved["recorder"])
+    m._below_threshold, m._posterior_stale, m._along, m._pending = saved["flags"]
+    for stage, attributes in zip(m._stages(), saved["stages"], strict=True):
+        if attributes is not None:
+            vars(stage).clear()
+            vars(stage).update(attributes)
+    n = saved["estimator_calls"]
+    if len(m._estimator_calls) > n:  # the call reached the estimator: replay its calls
+        del m._estimator_calls[n:]
+        measurements = m.recorder.measurements
+        with one_blas_thread():
+            estimator = m._new_estimator()
+            for call in m._estimator_calls:
+                if call is None:
+                    estimator.grid_mean_variance()
+                else:
+                    rows = measurements[call[0] : call[1]]
+                    points = np.ascontiguousarray(rows[:, 2:4])
+                    estimator.add(points, np.ascontiguousarray(rows[:, 4]))
+        m.estimator = estimator
