@@ -847,15 +847,16 @@ def _benchmark_dir(ctx: Ctx) -> None:
 
 
 _OTHER_SWEEP = (r"^swarmcov: error: --out: \S+/out(/sweep)? holds another sweep: its sweep\.json "
-                r"has {key} = {have}, \S+ has {want}; resume it with the file it was made with, "
-                r"or choose a new --out for this one$")  # fmt: skip
+                r"has {key} = {have}, \S+ has {want}; resume it with the file it was made with "
+                r"\(adding seeds or grid values to it is fine\), or choose a new --out for this "
+                r"one$")  # fmt: skip
 
 ROWS += [
     # 18. a sweep or a benchmark of another file into an existing directory
     Row("sweep-other-file-into-sweep-dir", "r3.18",
         ("sweep", "{tmp}/other.toml", "--out", "{tmp}/out", "--quiet"), 2,
-        _OTHER_SWEEP.format(key="seeds", have=r"\[0, 1\]", want=r"\[0, 1, 2\]"),
-        _all(_report_dir, _write("other.toml", SWEEP.replace("seeds = 2", "seeds = 3")),
+        _OTHER_SWEEP.format(key="seeds", have=r"\[0, 1\]", want=r"\[5, 6\]"),
+        _all(_report_dir, _write("other.toml", SWEEP.replace("seeds = 2", "seeds = [5, 6]")),
              _keep_bytes, _no_compute), _bytes_kept, out_left=True),
     Row("sweep-other-grid-into-sweep-dir", "r3.18",
         ("sweep", "{tmp}/other.toml", "--out", "{tmp}/out", "--quiet"), 2,
@@ -864,8 +865,8 @@ ROWS += [
              _keep_bytes, _no_compute), _bytes_kept, out_left=True),
     Row("benchmark-other-file-into-benchmark-dir", "r3.18",
         ("benchmark", "{tmp}/b.toml", "--out", "{tmp}/out", "--quiet"), 2,
-        _OTHER_SWEEP.format(key="grid", have=r"\{'world': \['s1'\], 'controller': \['lloyd'\]\}",
-                            want=r"\{'world': \['s1'\], 'controller': \['ucb'\]\}"),
+        _OTHER_SWEEP.format(key=r"benchmark\.controllers", have=r"\[\{'label': 'lloyd'.*\}\]",
+                            want=r"\[\{'label': 'ucb'.*\}\]"),
         _all(_benchmark_dir, _keep_bytes, _no_compute), _bytes_kept, out_left=True),
 ]  # fmt: skip
 

@@ -274,6 +274,9 @@ def test_report_command_writes_csv_and_plot(tmp_path, capsys):
     assert main(["report", str(tmp_path / "absent")]) == 2
 
 
+GRID = "[grid]\nrobots = [2, 3]\n"
+
+
 def test_a_directory_of_another_sweep_is_refused_the_same_sweep_resumed(tmp_path):
     from swarmcov.experiments.sweep.runner import check_same_sweep
 
@@ -282,10 +285,17 @@ def test_a_directory_of_another_sweep_is_refused_the_same_sweep_resumed(tmp_path
     (tmp_path / "sweep.json").write_text(json.dumps(made.manifest()))
     # the same runs from a renamed file with another description: the same sweep
     check_same_sweep(tmp_path, parse_sweep('description = "again"\n' + text, source="moved.toml"))
+    # more seeds, more grid values: the sweep extended (docs/sweeps.md)
+    check_same_sweep(tmp_path, parse_sweep(text.replace("seeds = 2", "seeds = [0, 1, 7]")))
+    (tmp_path / "sweep.json").write_text(json.dumps(parse_sweep(text + GRID).manifest()))
+    check_same_sweep(tmp_path, parse_sweep(text + GRID.replace("[2, 3]", "[2, 3, 4]")))
+    with pytest.raises(ConfigError, match=r"has grid\.robots\.count = \[2, 3\], \S+ has \[3, 4\]"):
+        check_same_sweep(tmp_path, parse_sweep(text + GRID.replace("[2, 3]", "[3, 4]")))
+    (tmp_path / "sweep.json").write_text(json.dumps(made.manifest()))
     for other, key in [
         (text.replace("seeds = 2", "seeds = [0, 2]"), "seeds"),
         (text.replace("iterations = 2", "iterations = 3"), "set"),
-        (text + "[grid]\nrobots = [2, 3]\n", "grid"),
+        (text + GRID, "grid"),
         (text.replace("scenario1", "scenario2"), "scenario"),
     ]:
         with pytest.raises(

@@ -213,10 +213,13 @@ def _locked(out: Path) -> Iterator[None]:
         fh.close()
 
 
+# What names a sweep's runs in its manifest (a benchmark's too): values that must stay the same,
+# and lists that may only grow (seeds, grid values, worlds, controllers: an extended sweep).
+_SAME = ("scenario", "set", "benchmark.set")
+_GROWS = ("seeds", "benchmark.seeds", "benchmark.worlds", "benchmark.controllers")
+
+
 def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
-    """What makes two sweeps the same, their runs: the scenario, the fixed and swept values,
-    the seeds (and a benchmark's worlds and controllers); not the file's name or
-    description."""
     out = {k: manifest.get(k) for k in ("scenario", "set", "grid", "seeds")}
     inner = manifest.get("benchmark")
     if isinstance(inner, dict):
@@ -225,11 +228,40 @@ def _identity(manifest: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _dropped(have: Any, want: Any) -> bool:
+    """Whether the list ``want`` lacks an item of ``have``."""
+    if not (isinstance(have, list) and isinstance(want, list)):
+        return have != want
+    return any(item not in want for item in have)
+
+
+def _first_difference(have: dict[str, Any], want: dict[str, Any]) -> tuple[str, Any, Any] | None:
+    """``(key, found, wanted)`` of the first value that makes ``want`` another sweep than
+    ``have`` (not the same, nor an extension of it)."""
+    for key in _SAME:
+        if have.get(key) != want.get(key):
+            return key, have.get(key), want.get(key)
+    for key in _GROWS:
+        if _dropped(have.get(key), want.get(key)):
+            return key, have.get(key), want.get(key)
+    grid_have, grid_want = have.get("grid"), want.get("grid")
+    if not (isinstance(grid_have, dict) and isinstance(grid_want, dict)) or set(grid_have) != set(
+        grid_want
+    ):
+        return ("grid", grid_have, grid_want) if grid_have != grid_want else None
+    for name, values in grid_have.items():
+        if _dropped(values, grid_want[name]):
+            return f"grid.{name}", values, grid_want[name]
+    return None
+
+
 def check_same_sweep(directory: str | os.PathLike[str], sweep: Sweep) -> None:
-    """Refuse to run ``sweep`` into a directory that holds another sweep (its ``sweep.json``
-    names other runs), whose table and manifest would be replaced by this one's; a
-    :class:`ConfigError` names the first difference. A manifest that cannot be read is
-    rewritten (resuming repairs it)."""
+    """Refuse to run ``sweep`` into a directory that holds another sweep, whose table and
+    manifest this one's would replace: a :class:`ConfigError` names the first difference. The
+    same sweep (from a renamed file, with another description) resumes, and so does one that
+    only adds runs (seeds, grid values, a benchmark's worlds or controllers); a sweep of another
+    scenario or ``[set]``, other grid keys, or fewer seeds or values is another sweep. A
+    manifest that cannot be read is rewritten (resuming repairs it)."""
     d = Path(directory)
     try:
         found = json.loads((d / "sweep.json").read_text(encoding="utf-8"))
@@ -238,13 +270,15 @@ def check_same_sweep(directory: str | os.PathLike[str], sweep: Sweep) -> None:
     if not isinstance(found, dict):
         return
     have, want = _identity(found), _identity(json.loads(json.dumps(sweep.manifest())))
-    for key, value in want.items():
-        if have.get(key) != value:
-            raise ConfigError(
-                f"--out: {d} holds another sweep: its sweep.json has {key} = "
-                f"{show(have.get(key))}, {sweep.source} has {show(value)}; resume it with the "
-                "file it was made with, or choose a new --out for this one"
-            )
+    difference = _first_difference(have, want)
+    if difference is None:
+        return
+    key, found_value, want_value = difference
+    raise ConfigError(
+        f"--out: {d} holds another sweep: its sweep.json has {key} = {show(found_value)}, "
+        f"{sweep.source} has {show(want_value)}; resume it with the file it was made with "
+        "(adding seeds or grid values to it is fine), or choose a new --out for this one"
+    )
 
 
 def _remove_partial(directory: Path) -> None:
