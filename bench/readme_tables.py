@@ -12,7 +12,13 @@ built from committed files only:
   (``bench/_results.py``: the table rows with the machine, its load and the command line);
 - the rankings from the benchmark data ``docs/benchmark/results.parquet`` (``swarmcov
   benchmark paper``) and ``docs/benchmark/cc32/results.parquet`` (``swarmcov benchmark cc32``),
-  ranked by the same code as the benchmark's report (``swarmcov.experiments.benchmark``).
+  ranked by the same code as the benchmark's report (``swarmcov.experiments.benchmark``); where
+  a ``results.parquet`` is not committed, from the tables of the ``report.md`` beside it (the
+  same benchmark's output, rounded as printed);
+- the cross-check with CoverageControl from ``docs/benchmark/cc32/crosscheck.csv``
+  (``bench/bench_cc_crosscheck.py --csv``).
+
+A region whose data is missing is an error naming the file and the command that writes it.
 
 After re-running a benchmark, run this script and commit its output with the new data;
 ``tests/test_readme_numbers.py`` fails while a published figure and its data disagree.
