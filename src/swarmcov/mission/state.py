@@ -17,8 +17,10 @@ def readonly(a: np.ndarray) -> np.ndarray:
     would a copy that owns its memory. The copy here lives in an immutable ``bytes`` object
     (``np.frombuffer``), which numpy never makes writable (``flags.writeable = True`` raises
     ValueError), and nothing reachable from it leads back to the mission's arrays. The cost is
-    one copy of each array handed out (:attr:`Mission.state`, a controller's observation), a
-    few microseconds at the paper's sizes (``bench/bench_readonly.py``)."""
+    one copy of each array handed out (:attr:`Mission.state`, a controller's observation):
+    ``bench/bench_readonly.py`` measured 30 us for all the arrays of one state and one
+    observation of Scenario 1 or the office, 1.2 ms with 32 robots and a footprint sensor's
+    9 MB of measurements, under 0.05% of a mission step in each."""
     c = np.ascontiguousarray(a)
     return np.frombuffer(c.tobytes(), dtype=c.dtype).reshape(c.shape)
 
