@@ -23,8 +23,9 @@ before (``navigation.obstacle_horizon_s = inf``) every file is still the same.
 
 Every result file is compared, wall-clock fields aside (``wall_time_s`` in ``summary.json`` and
 the ``t_*_s`` columns of ``metrics.csv``). ``config.toml`` has gained the keys of the stages
-chosen by name; it is compared as data: the fixture's file, read by today's code, is the same
-configuration.
+chosen by name, and the run's seed (``seed = 3``, so that ``swarmcov run DIR/config.toml`` is
+the same run); it is compared as data: the fixture's file, read by today's code, is the same
+configuration as the one run, and so is today's ``config.toml`` read back, which states seed 3.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import csv
 import functools
 import io
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +42,7 @@ import pytest
 from fixtures.machine import machine_key, set_name
 
 import swarmcov
-from swarmcov.config import read_toml
+from swarmcov.config import parse_toml, read_toml
 
 FIXTURES = Path(__file__).parent / "fixtures" / "runs"
 MACHINE_FILE = "machine.json"
@@ -122,11 +124,16 @@ def _former_run(case: str) -> tuple[swarmcov.Config, dict[str, bytes]]:
     return config, _files(swarmcov.run(config, seed=3))
 
 
-def _check_config(fixture_set: Path, case: str, config: swarmcov.Config) -> None:
+def _check_config(
+    fixture_set: Path, case: str, config: swarmcov.Config, files: dict[str, bytes]
+) -> None:
     former = swarmcov.apply_overrides(
         read_toml(fixture_set / case / "config.toml"), FORMER_BEHAVIOUR
     )
     assert former.to_dict() == config.to_dict(), fixture_set.name
+    written = files["config.toml"].decode()
+    assert parse_toml(written).to_dict() == former.to_dict(), fixture_set.name
+    assert tomllib.loads(written)["seed"] == 3
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -142,7 +149,7 @@ def test_run_matches_fixture(case: str) -> None:
     config, files = _former_run(case)
     differing = {}
     for fixture_set in sets:
-        _check_config(fixture_set, case, config)
+        _check_config(fixture_set, case, config, files)
         names = sorted(p.name for p in (fixture_set / case).iterdir() if p.name != "config.toml")
         assert set(names) <= set(files), (fixture_set.name, names)
         differ = [n for n in names if files[n] != (fixture_set / case / n).read_bytes()]
@@ -222,7 +229,7 @@ def test_run_agrees_with_every_fixture_set(case: str) -> None:
     rule or planner moves these numbers by far more than ``1e-9``."""
     config, files = _former_run(case)
     for fixture_set in _all_sets():
-        _check_config(fixture_set, case, config)
+        _check_config(fixture_set, case, config, files)
         _assert_agrees(files, fixture_set / case)
 
 
