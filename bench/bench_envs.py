@@ -11,15 +11,15 @@ machine and the order hit all alike:
 - ``env+expert``: the Gymnasium environment on the same config and seed following its expert's
   actions, per ``env.step`` (the paper's controller runs as the expert, outside the mission);
 - ``env replay``: the environment with the expert off, replaying those actions;
-- ``mission replay``: a plain mission with the external controller given the same goals, so
-  ``env replay / mission replay`` is the driver's and the observation's overhead alone.
+- ``mission replay``: a plain mission given the same goals by hand (``observe()``, then
+  ``act(goals)``), so ``env replay / mission replay`` is the environment's overhead alone (its
+  observation, its checks).
 
 Compilation is excluded (one untimed short round first). Prints the median wall and CPU time
 (the process's, all threads) per step of each and the medians of the per-step ratios to the
 mission's step (paired: the same iteration of the same trajectory). The target is an
 environment step with the expert at most 1.10 x a mission step (wall time, paired). The
-environment hands each step to its mission's thread and back: on a loaded machine each
-hand-over may wait for a core, which the CPU column does not count and the wall column does.
+environment runs its mission in the caller's thread (``observe``, then ``act``).
 
     python bench/bench_envs.py [--iterations 40] [--seeds 4]
 """
@@ -43,7 +43,7 @@ NAMES = {
     "mission": "Mission.step, the paper's controller (the expert's draws)",
     "env+expert": "env.step, following info['expert_action']",
     "env replay": "env.step, expert off, the same actions",
-    "mission replay": "Mission.step, external controller, the same goals",
+    "mission replay": "Mission.observe + act, the same goals",
 }
 
 Runs = dict[str, list[tuple[float, float]]]
@@ -76,11 +76,10 @@ def _one_seed(overrides: list[str], seed: int, runs: Runs) -> float:
     """Steps the four in turn, appends their step times to ``runs``; returns the largest
     distance between the final positions of the mission and the environment."""
     config = swarmcov.apply_overrides(swarmcov.load_scenario("scenario1"), overrides)
-    swarmcov.envs.register_external()
     mission = swarmcov.Mission(config, seed=seed)
     expert_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
     mission.controller = _OwnDraws(mission.controller, expert_rng)
-    replay = swarmcov.Mission(config.replace_key("controller.name", "external"), seed=seed)
+    replay = swarmcov.Mission(config, seed=seed)
     env, env_replay = _make(overrides, True), _make(overrides, False)
     world = env.unwrapped.world
     _, info = env.reset(seed=seed)
@@ -91,8 +90,8 @@ def _one_seed(overrides: list[str], seed: int, runs: Runs) -> float:
         out["env"] = env.step(action)
 
     def step_replay(action):
-        replay.controller.set_goals(from_unit(world, action))
-        replay.step()
+        replay.observe()
+        replay.act(from_unit(world, action))
 
     def step_mission(action):
         mission.step()
@@ -152,7 +151,7 @@ def main() -> int:
             f"   {NAMES[name]}"
         )
     w, c = (_paired(runs["env replay"], runs["mission replay"], k) for k in (0, 1))
-    print(f"env replay / mission replay (the driver and the observation): {w:.3f}, {c:.3f}")
+    print(f"env replay / mission replay (the environment's own work): {w:.3f}, {c:.3f}")
     ratio = _paired(runs["env+expert"], runs["mission"], 0)
     cpu_ratio = _paired(runs["env+expert"], runs["mission"], 1)
     verdict = "met" if ratio <= TARGET_RATIO else "not met"

@@ -17,7 +17,7 @@ pytest.importorskip("pettingzoo")
 import swarmcov  # noqa: E402
 import swarmcov.envs  # noqa: E402
 from swarmcov.controllers import Decision  # noqa: E402
-from swarmcov.envs import ENV_ID, CoverageEnv, ExternalController  # noqa: E402
+from swarmcov.envs import ENV_ID, CoverageEnv  # noqa: E402
 from swarmcov.envs.features import (  # noqa: E402
     Downsampler,
     area_weights,
@@ -36,23 +36,16 @@ KW = {"scenario": "scenario1", "overrides": FAST, "obs_size": (8, 8)}
 INFINITE_BOUNDS = "ignore:.*Box observation space (minimum|maximum) value is.*infinity"
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _external_unregistered_after():
-    """Environments register the external controller; later test modules see the registry as
-    they would without this one."""
-    had = swarmcov.envs.EXTERNAL in swarmcov.available("controller")
-    yield
-    if not had:
-        swarmcov.registry.unregister("controller", swarmcov.envs.EXTERNAL)
-
-
-def test_importing_the_package_registers_no_controller():
+def test_importing_the_package_and_an_episode_register_no_controller():
     code = (
-        "import swarmcov, swarmcov.envs, gymnasium; "
-        "assert 'external' not in swarmcov.available('controller'); "
-        "assert swarmcov.envs.ENV_ID in gymnasium.registry"
+        "import swarmcov; before = swarmcov.available('controller'); "
+        "import swarmcov.envs, gymnasium; "
+        "assert swarmcov.envs.ENV_ID in gymnasium.registry; "
+        "env = gymnasium.make(swarmcov.envs.ENV_ID, overrides=['iterations=1']); "
+        "env.reset(seed=0); env.step(env.action_space.sample()); "
+        "assert swarmcov.available('controller') == before, swarmcov.available('controller')"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=600)
 
 
 def make(**kw):
@@ -123,48 +116,27 @@ def test_nearest_neighbors_within_range_nearest_first():
         assert np.all(d[i, found] <= 0.35)
 
 
-# ---------------------------------------------------------------------------- the controller
+# ---------------------------------------------------------------------------- the halves
 
 
-def test_external_controller_drives_a_plain_mission():
-    swarmcov.envs.register_external()
-    config = swarmcov.apply_overrides(
-        swarmcov.load_scenario("scenario1"), FAST + ["controller.name=external"]
-    )
-    mission = swarmcov.Mission(config, seed=0)
-    assert isinstance(mission.controller, ExternalController)
-    with pytest.raises(RuntimeError, match="set_goals"):
-        mission.step()
-    mission = swarmcov.Mission(config, seed=0)
-    goal = np.array([0.3, 0.6])
-    mission.controller.set_goals(np.tile(goal, (8, 1)))
-    mission.step()
-    assert np.allclose(mission.state.goals[0], goal)  # a free cell: kept as given
+def test_the_env_waits_between_the_halves_of_each_iteration():
+    """After reset and after each step, the mission has observed its next iteration and waits
+    for its decision, in the caller's thread."""
+    import threading
 
-
-def test_decision_driver_pauses_at_each_decision():
-    from swarmcov.envs import DecisionDriver
-
-    swarmcov.envs.register_external()
-    config = swarmcov.apply_overrides(swarmcov.load_scenario("scenario1"), FAST)
-    with pytest.raises(TypeError, match="external"):
-        DecisionDriver(swarmcov.Mission(config, seed=0))
-    mission = swarmcov.Mission(config.replace_key("controller.name", "external"), seed=0)
-    driver = DecisionDriver(mission)
-    pause = driver.start()
-    iterations = []
-    while not pause.done:
-        assert pause.observation.iteration == len(iterations) + 1
-        assert mission.state.iteration == len(iterations)  # the iteration is under way
-        iterations.append(pause.observation.iteration)
-        pause = driver.answer(pause.observation.centroids)
-        assert [r["iteration"] for r in pause.rows] == [len(iterations)]
-    assert iterations == [1, 2, 3, 4] and mission.done
-    with pytest.raises(RuntimeError):
-        driver.answer(np.zeros((8, 2)))
-    driver.close()
-    with pytest.raises(RuntimeError, match="already started"):
-        driver.start()
+    threads = threading.active_count()
+    env = make()
+    _, info = env.reset(seed=0)
+    mission = env.unwrapped.mission
+    for it in range(1, 5):
+        assert mission.decision_needed and not mission.done
+        assert mission.state.iteration == it - 1  # the iteration is under way
+        assert env.unwrapped.decision.iteration == it
+        _, _, term, trunc, info = env.step(info["expert_action"])
+        assert threading.active_count() == threads
+    assert (term or trunc) and mission.done and not mission.decision_needed
+    assert env.unwrapped.decision is None
+    env.close()
 
 
 # ---------------------------------------------------------------------------- gymnasium
@@ -311,8 +283,8 @@ def test_env_mission_equals_a_mission_given_the_same_goals():
     config = env.unwrapped.config
     mission = swarmcov.Mission(config, seed=1)
     for a in actions:
-        mission.controller.set_goals(from_unit(env.unwrapped.world, a))
-        mission.step()
+        mission.observe()
+        mission.act(from_unit(env.unwrapped.world, a))
     ours, ref = env.unwrapped.mission.result(), mission.result()
     np.testing.assert_array_equal(ours.positions, ref.positions)
     np.testing.assert_array_equal(ours.measurements, ref.measurements)
@@ -337,35 +309,6 @@ def test_any_action_is_safe_and_goals_in_obstacles_are_moved():
     with pytest.raises(RuntimeError, match="reset"):
         env.step(action)
     env.close()
-
-
-def _mission_threads():
-    import threading
-
-    return [t for t in threading.enumerate() if t.name == "swarmcov-mission" and t.is_alive()]
-
-
-def test_reset_close_and_drop_end_the_mission_threads():
-    import gc
-    import time
-
-    before = len(_mission_threads())
-    env = make()
-    env.reset(seed=0)
-    env.step(env.action_space.sample())
-    env.reset(seed=1)  # the first mission's thread is unwound
-    assert len(_mission_threads()) == before + 1
-    env.close()
-    env.close()
-    assert len(_mission_threads()) == before
-    env = make()
-    env.reset(seed=0)
-    del env
-    gc.collect()
-    deadline = time.monotonic() + 10
-    while len(_mission_threads()) > before and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert len(_mission_threads()) == before
 
 
 def test_bad_actions_raise():
@@ -489,6 +432,29 @@ def test_parallel_actions_are_checked_per_agent():
         env.step({**good, "robot_99": np.zeros(2)})
     env.step(good)  # the refused calls changed nothing: the episode goes on
     env.close()
+
+
+def test_observation_and_window_sizes_go_through_the_memory_check(monkeypatch):
+    """``obs_size`` and ``window`` too large for memory are refused when the environment is
+    made, naming the argument (not a MemoryError at the first observation); the estimate is
+    the arrays an observation holds."""
+    from swarmcov.envs.coverage import observation_bytes
+
+    refused = swarmcov.ConfigError
+    huge = r"^obs_size: an observation of 1000000 x 1000000 cells needs about [\d.]+ TiB of "
+    with pytest.raises(refused, match=huge + "memory, more than the limit of "):
+        CoverageEnv(**{**KW, "obs_size": (10**6, 10**6)})
+    wide = r"^window: a window of 100000 x 100000 cells for each of 8 robots needs about "
+    with pytest.raises(refused, match=wide + r"[\d.]+ TiB of memory"):
+        swarmcov.envs.parallel_env(scenario="scenario1", overrides=FAST, window=100000)
+    # the bound is the memory limit: what fits under it is made, what does not is refused
+    grid = CoverageEnv(**KW).world.shape
+    monkeypatch.setenv("SWARMCOV_MEMORY_LIMIT", str(observation_bytes(grid, (500, 500))))
+    assert CoverageEnv(**{**KW, "obs_size": (500, 500)}).obs_size == (500, 500)
+    with pytest.raises(refused, match=r"^obs_size: an observation of 501 x 500 cells"):
+        CoverageEnv(**{**KW, "obs_size": (501, 500)})
+    one = observation_bytes(grid, (1, 1))
+    assert observation_bytes(grid, (1000, 1000)) - one > 2 * 4 * 1000 * 1000  # two float32 grids
 
 
 # ---------------------------------------------------------------------------- docs, example

@@ -1,10 +1,9 @@
 """Learning environments over :class:`swarmcov.Mission` (the ``learn`` extra:
 ``pip install "swarmcov[learn]"``).
 
-Importing this package registers the Gymnasium environment ``swarmcov/Coverage-v0``; the
-``external`` controller it drives the mission with is registered in :mod:`swarmcov.registry`
-when an environment is built (or by :func:`register_external`), so merely importing the package
-does not add a controller to ``swarmcov.available("controller")``::
+Importing this package registers the Gymnasium environment ``swarmcov/Coverage-v0`` (and
+nothing in :mod:`swarmcov.registry`). The environments drive their mission by its two halves,
+:meth:`swarmcov.Mission.observe` and :meth:`swarmcov.Mission.act`::
 
     import gymnasium
     import swarmcov.envs
@@ -27,20 +26,13 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
     raise ImportError('swarmcov.envs needs gymnasium: pip install "swarmcov[learn]"') from exc
 
 from .coverage import REWARDS, CoverageEnv, build_config
-from .driver import DecisionDriver, Pause
-from .external import EXTERNAL, ExternalController, register_external
 
 __all__ = [
     "ENV_ID",
-    "EXTERNAL",
     "REWARDS",
     "CoverageEnv",
-    "DecisionDriver",
-    "ExternalController",
-    "Pause",
     "build_config",
     "parallel_env",
-    "register_external",
 ]
 
 ENV_ID = "swarmcov/Coverage-v0"

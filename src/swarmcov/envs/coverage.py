@@ -1,12 +1,13 @@
 """``swarmcov/Coverage-v0``: a Gymnasium environment over :class:`swarmcov.Mission`.
 
 One environment step is one iteration of the paper's Algorithm 1 whose goals are the action.
-The mission is stepped by a :class:`~swarmcov.envs.DecisionDriver`, so an observation is taken
-at the decision point: after the iteration's measurement, posterior and partition, exactly what
-the paper's controller sees. The action (every robot's goal, normalised) is handed to the
-``external`` controller; the mission's own planner and navigator (HRVO) then move the robots,
-so the safety invariant holds whatever the policy does. Spaces, reward, termination, seeding and
-the expert are specified in ``docs/learning.md``.
+The environment calls the two halves of the iteration itself (:meth:`swarmcov.Mission.observe`
+and :meth:`swarmcov.Mission.act`), so an observation is taken at the decision point: after the
+iteration's measurement, posterior and partition, exactly what the paper's controller sees. The
+action (every robot's goal, normalised) is the decision given to ``act``; the mission's own
+planner and navigator (HRVO) then move the robots, so the safety invariant holds whatever the
+policy does. Spaces, reward, termination, seeding and the expert are specified in
+``docs/learning.md``.
 """
 
 from __future__ import annotations
@@ -23,11 +24,10 @@ from ..config import Config, apply_overrides
 from ..controllers import Observation
 from ..errors import ConfigError
 from ..mission import Mission, build_world, start_positions
+from ..mission.blas import one_blas_thread
 from ..partition import coverage_cost
 from ..scenarios import load_scenario
 from ..seeds import check_seed
-from .driver import DecisionDriver, Pause, one_blas_thread
-from .external import EXTERNAL, register_external
 from .features import Downsampler, from_unit, to_unit
 
 __all__ = ["REWARDS", "CoverageEnv", "build_config"]
@@ -96,12 +96,10 @@ class CoverageEnv(gym.Env):
             raise ValueError(f"render_mode: this environment does not render, got {render_mode!r}")
         if reward not in REWARDS:
             raise ConfigError(f"reward: must be one of {', '.join(REWARDS)}, got {reward!r}")
-        register_external()
         config = build_config(scenario, overrides, set)
-        if expert and config.controller.name == EXTERNAL:
-            raise ConfigError("expert: the scenario's controller is 'external'; pass expert=False")
-        self.expert_config = config
-        self.config = config.replace_key("controller.name", EXTERNAL)
+        # the mission's (its controller is not asked: the actions are its decisions) and the
+        # expert's configuration
+        self.config = self.expert_config = config
         self.world = build_world(self.config)
         self.n_robots = len(start_positions(self.config, self.world))
         size = self.world.shape if obs_size is None else _obs_size(obs_size)
@@ -120,8 +118,7 @@ class CoverageEnv(gym.Env):
             }
         )
         self.mission: Mission | None = None
-        self._driver: DecisionDriver | None = None
-        self._pause: Pause | None = None
+        self._observation: Observation | None = None  # the decision point, None once over
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -139,15 +136,13 @@ class CoverageEnv(gym.Env):
     def _reset(self, mission_seed: int):
         self.close()
         self.mission = mission = Mission(self.config, seed=mission_seed)
-        self._driver = DecisionDriver(mission)
-        pause = self._driver.start()
-        o = pause.observation
-        if o is None:
+        o = mission.observe()
+        if not mission.decision_needed:
             raise ConfigError(
                 "mission: ends before its first decision (the variance threshold is met at the "
                 "first measurement); lower mission.var_threshold"
             )
-        self._pause = pause
+        self._observation = o
         self._setup_expert(mission, mission_seed)
         densities = np.stack([mission.truth, np.clip(o.mean, 0.0, None)])
         costs = np.asarray(coverage_cost(self.world, o.positions, densities))
@@ -160,22 +155,27 @@ class CoverageEnv(gym.Env):
         return self._observe(o.positions, o.mean, o.variance), self._with_expert(info, o)
 
     def _step(self, action):
-        if self._driver is None or self._driver.finished or self._pause is None:
+        mission = self.mission
+        if mission is None or self._observation is None:
             raise RuntimeError("step: the episode is over (or not started); call reset()")
         a = np.asarray(action, dtype=float)
         if a.shape != (self.n_robots, 2) or not np.isfinite(a).all():
             raise ValueError(
                 f"action: must be finite with shape ({self.n_robots}, 2), got {a.shape}"
             )
-        mission = self.mission
-        assert mission is not None  # a driver runs a mission
-        pause = self._driver.answer(from_unit(self.world, a))
-        self._pause = pause
-        row = pause.rows[-1]
+        # an error from here on ends the episode (the mission is all or nothing, the episode
+        # between its halves is not)
+        self._observation = None
+        row = mission.act(from_unit(self.world, a))
+        o = None
+        if not mission.done:  # the next decision point
+            o = mission.observe()
+            if not mission.decision_needed:  # the threshold is met: its iteration, undecided
+                row, o = mission.act(None), None
+        self._observation = o
         ncost = row[self.reward_column] / self._scale[self.reward_column]
         reward, self._ncost = self._ncost - ncost, ncost
         terminated = truncated = False
-        o = pause.observation
         if o is None:  # the mission is over
             terminated = self._ended_early(mission, row)
             truncated = not terminated
@@ -200,16 +200,15 @@ class CoverageEnv(gym.Env):
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def close(self) -> None:
-        if self._driver is not None:
-            self._driver.close()
-        self._driver = self._pause = None
+        """End the episode (the mission stays readable, as ``self.mission``)."""
+        self._observation = None
 
     # ------------------------------------------------------------------ state and views
     @property
     def decision(self) -> Observation | None:
         """The controller's :class:`Observation` at the current decision point (read-only
-        views into the mission, valid until the next ``step``), None once the episode is over."""
-        return None if self._pause is None else self._pause.observation
+        arrays, valid until the next ``step``), None once the episode is over."""
+        return self._observation
 
     def snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What the last observation was made from: positions ``(n, 2)`` (domain coordinates)

@@ -18,8 +18,8 @@ from pettingzoo import ParallelEnv
 
 from ..config import Config
 from ..errors import ConfigError
+from ..mission.blas import one_blas_thread
 from .coverage import CoverageEnv
-from .driver import one_blas_thread
 from .features import local_windows, nearest_neighbors, to_unit
 
 __all__ = ["CoverageParallelEnv"]
