@@ -167,8 +167,8 @@ def compile_time(src: Sources) -> str:
     d = src.bench("bench_compile")
     row = next(r for r in _table(d, "whole") if r["case"].startswith("swarmcov run"))
     return (
-        f"{seconds(row['cold_s'])} s of wall and {seconds(row['cold_cpu_s'])} s of CPU time "
-        f"with an empty cache by `python bench/bench_compile.py` on 2 cores, {load(d)}"
+        f"{seconds(row['cold_cpu_s'])} s of CPU time, {seconds(row['cold_s'])} s of wall at "
+        f"{load(d)} on 2 cores, in `python bench/bench_compile.py`"
     )
 
 
