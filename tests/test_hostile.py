@@ -1057,6 +1057,66 @@ ROWS += [
         r"^swarmcov: error: field\.file: \S+big\.npy: an array of 200000 x 200000: reading it "
         r"needs about 894\.1 GiB of memory, more than the limit of",
         _raster("big.npy", _npy_header((200000, 200000)))),
+    # 8. every size through the memory and run-count checks, the option or key named
+    Row("world-random-1e8-features", "r3.8",
+        ("world", "random", "--features", "100000000", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: --features: a world of 100000000 features, 32 robots and a 1024 x "
+        r"1024 map needs about [\d.]+ GiB of memory, more than the limit of .*; the largest part "
+        r"is the features \([\d.]+ GiB\), which shrinks with --features$", max_seconds=20),
+    Row("world-random-1e8-robots", "r3.8",
+        ("world", "random", "--robots", "100000000", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: --robots: a world of .* needs about [\d.]+ PiB of memory, .*the "
+        r"largest part is the navigator .*, which shrinks with --robots$", max_seconds=20),
+    Row("world-random-1e7-size", "r3.8",
+        ("world", "random", "--size", "10000000", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: --size: a world of .* and a 10000000 x 10000000 map needs about "
+        r".*the largest part is the map .*, which shrinks with --size$", max_seconds=20),
+    Row("run-coverage-control-map-1e7", "r3.8",
+        ("run", "{tmp}/cc.toml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: field\.map_size: a world map of 10000000 x 10000000 cells needs "
+        r"about [\d.]+ PiB of memory, more than the limit of",
+        _all(_write("world.env", "BND\n0.5 0.5 0.1 0.1 0 1\n"),
+             _write("cc.toml", 'name = "cc"\n[field]\nkind = "coverage_control"\n'
+                    'file = "world.env"\nmap_size = 10000000\n')), max_seconds=20),
+    Row("navigate-circle-1e8-robots", "r3.8",
+        ("navigate", "circle", "--robots", "100000000", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: robots: a navigation of 100000000 robots for up to \d+ steps needs "
+        r"about [\d.]+ PiB of memory, more than the limit of .*; the largest part is the frames "
+        r"\(.*\), which shrinks with robots or max_steps$", _no_mission, max_seconds=20),
+    Row("navigate-blocks-4e6-robots", "r3.8",
+        ("navigate", "blocks", "--robots", "4000000", "--quiet"), 2,
+        r"^swarmcov: error: robots: a navigation of 4000000 robots for up to \d+ steps needs "
+        r"about [\d.]+ TiB", _no_mission, max_seconds=20),
+    Row("navigate-file-1e15-steps", "r3.8", ("navigate", "{tmp}/nav.toml", "--quiet"), 2,
+        r"^swarmcov: error: robots: a navigation of 2 robots for up to 1000000000000000 steps "
+        r"needs about [\d.]+ PiB of memory",
+        _all(_no_mission, _write("nav.toml", "[robots]\nstarts = [[10, 10], [90, 90]]\n"
+             "goals = [[90, 90], [10, 10]]\n[navigation]\nmax_steps = 1000000000000000\n")),
+        max_seconds=20),
+    Row("benchmark-1e6-seeds", "r3.8",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: seeds: 1 worlds x 1 controllers x 1000000 seeds: "
+        r"1000000 runs exceed the limit of 100000 runs per sweep",
+        _all(_no_sweep, _write("bench.toml", _BENCH.replace("seeds = 1", "seeds = 1000000"))),
+        max_seconds=20),
+    Row("benchmark-drawn-worlds-x-seeds", "r3.8",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: seeds: 1001 worlds x 1 controllers x 1000 seeds: "
+        r"1001000 runs exceed the limit of 100000 runs per sweep",
+        _all(_no_sweep, _write("bench.toml", _BENCH.replace("seeds = 1", "seeds = 1000") +
+             '[[worlds]]\nlabel = "d"\nrandom = { features = 2, robots = 2, size = 16 }\n'
+             "seeds = 1000\n")), max_seconds=20),
+    Row("benchmark-seeds-option-2e5", "r3.8",
+        ("benchmark", "{tmp}/bench.toml", "--seeds", "200000", "--out", "{tmp}/out", "--quiet"),
+        2, r"^swarmcov: error: --seeds: 1 worlds x 1 controllers x 200000 seeds: 200000 runs "
+        r"exceed the limit of 100000 runs per sweep",
+        _all(_no_sweep, _write("bench.toml", _BENCH)), max_seconds=20),
+    Row("benchmark-1e5-robots-memory", "r3.8",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: world 's1', controller 'lloyd': robots\.count: the "
+        r"run needs about [\d.]+ GiB of memory, more than the limit of",
+        _all(_no_sweep, _write("bench.toml", _BENCH + "[set]\nrobots = 100000\n")),
+        max_seconds=20),
 ]  # fmt: skip
 
 

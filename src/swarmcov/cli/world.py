@@ -14,7 +14,12 @@ __all__ = ["add_commands"]
 
 
 def _cmd_random(args: argparse.Namespace) -> int:
-    from ..scenarios.random_world import SCENARIO_FILE, check_parameters, write_random_world
+    from ..scenarios.random_world import (
+        SCENARIO_FILE,
+        check_parameters,
+        check_world_memory,
+        write_random_world,
+    )
 
     options = ("features", "robots", "size", "resolution", "sigma", "peak", "spacing")
     check_parameters(
@@ -28,6 +33,8 @@ def _cmd_random(args: argparse.Namespace) -> int:
         args.iterations,
         names={**{k: f"--{k}" for k in options}, "iterations": "--iterations"},
     )
+    names = {k: f"--{k}" for k in ("features", "robots", "size")}
+    check_world_memory(args.features, args.robots, args.size, names=names)
     check_output_dir(args.out)
     try:
         out = write_random_world(

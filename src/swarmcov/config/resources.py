@@ -23,9 +23,12 @@ __all__ = [
     "IMAGE_BYTES_PER_PIXEL",
     "MEMORY_LIMIT_ENV",
     "check_decoded",
+    "check_memory",
+    "check_navigation",
     "check_resources",
     "estimate_memory",
     "memory_limit",
+    "navigation_memory",
     "open_image",
 ]
 
@@ -191,13 +194,48 @@ def check_decoded(nbytes: int, what: str, limit: int | None = None) -> None:
     """Raise :class:`ConfigError` when reading an input file would take ``nbytes`` of memory,
     more than ``limit`` (default :func:`memory_limit`); ``what`` names the key and the file and
     says what its header claims (``world.map: m.yaml: image m.pgm of 20000 x 20000 pixels``)."""
+    check_memory(nbytes, f"{what}: reading it", limit)
+
+
+def check_memory(nbytes: int, what: str, limit: int | None = None, parts: Any = None) -> None:
+    """Raise :class:`ConfigError` ``WHAT needs about N of memory, more than the limit of L``
+    when ``nbytes`` exceeds ``limit`` (default :func:`memory_limit`); ``what`` starts with the
+    key or option to change (``--features: 100000000 features``). ``parts``: ``(name, bytes,
+    keys)`` of the largest part, named after the limit."""
     if limit is None:
         limit = memory_limit()
     if limit is not None and nbytes > limit:
+        largest = ""
+        if parts is not None:
+            name, size, keys = parts
+            largest = f"; the largest part is the {name} ({_size(size)}), which shrinks with {keys}"
         raise ConfigError(
-            f"{what}: reading it needs about {_size(nbytes)} of memory, more than the limit of "
-            f"{_size(limit)} ({_limit_source()})"
+            f"{what} needs about {_size(nbytes)} of memory, more than the limit of "
+            f"{_size(limit)} ({_limit_source()}){largest}"
         )
+
+
+def navigation_memory(robots: int, max_steps: int, max_neighbors: int | None) -> dict[str, int]:
+    """Upper estimates in bytes of a navigation run (``swarmcov navigate``): ``frames`` (every
+    step's positions, ``max_steps + 1`` of them) and ``navigator`` (per robot and per
+    neighbour, all other robots unless ``max_neighbors``), as in :func:`estimate_memory`."""
+    n = int(robots)
+    k = n - 1 if max_neighbors is None else min(int(max_neighbors), n - 1)
+    nav = n * (NAVIGATOR_BYTES_PER_ROBOT + NAVIGATOR_BYTES_PER_NEIGHBOR * max(k, 0))
+    return {"frames": (int(max_steps) + 1) * n * RECORD_BYTES_PER_ROBOT_STEP, "navigator": nav}
+
+
+def check_navigation(robots: int, max_steps: int, max_neighbors: int | None) -> None:
+    """Raise :class:`ConfigError` when :func:`navigation_memory` exceeds the memory limit,
+    naming ``robots`` and the key of the largest part."""
+    parts = navigation_memory(robots, max_steps, max_neighbors)
+    keys = {"frames": "robots or max_steps", "navigator": "robots or max_neighbors"}
+    name = max(parts, key=lambda k: parts[k])
+    check_memory(
+        sum(parts.values()),
+        f"robots: a navigation of {robots} robots for up to {max_steps} steps",
+        parts=(name, parts[name], keys[name]),
+    )
 
 
 IMAGE_BYTES_PER_PIXEL = 48

@@ -21,6 +21,7 @@ from gymnasium import spaces
 
 from .. import registry
 from ..config import Config, apply_overrides
+from ..config.resources import check_memory
 from ..controllers import Observation
 from ..errors import ConfigError
 from ..mission import Mission, build_world, start_positions
@@ -48,6 +49,16 @@ def build_config(
     config = scenario if isinstance(scenario, Config) else load_scenario(scenario)
     config = apply_overrides(config, list(overrides))
     return config.replace_keys(dict(set)) if set else config
+
+
+def observation_bytes(grid: tuple[int, int], size: tuple[int, int]) -> int:
+    """Memory of one observation's posterior resampled from ``grid (ny, nx)`` to ``size (my,
+    mx)``, at most: the box filters' weights (``my ny + mx nx``, a few times over while made)
+    and, for the mean and the variance, the product of the first filter ``(my, nx)`` and the
+    result ``(my, mx)`` in float64 and as float32."""
+    (ny, nx), (my, mx) = grid, size
+    weights = 4 * 8 * (my * ny + mx * nx)
+    return weights + 2 * (8 * my * nx + (8 + 4) * my * mx)
 
 
 def _obs_size(value: Any) -> tuple[int, int]:
@@ -103,6 +114,10 @@ class CoverageEnv(gym.Env):
         self.world = build_world(self.config)
         self.n_robots = len(start_positions(self.config, self.world))
         size = self.world.shape if obs_size is None else _obs_size(obs_size)
+        check_memory(
+            observation_bytes(self.world.shape, size),
+            f"obs_size: an observation of {size[0]} x {size[1]} cells",
+        )
         self.obs_size: tuple[int, int] = (size[0], size[1])
         self._downsample = Downsampler(self.world.shape, self.obs_size)
         self.reward_column = REWARDS[reward]

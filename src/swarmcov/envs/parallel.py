@@ -17,6 +17,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..config import Config
+from ..config.resources import check_memory
 from ..errors import ConfigError
 from ..mission.blas import one_blas_thread
 from .coverage import CoverageEnv
@@ -57,6 +58,14 @@ class CoverageParallelEnv(ParallelEnv):
             scenario, overrides, set, obs_size=(1, 1), reward=reward, expert=expert
         )
         self.world = self.env.world
+        ny, nx = self.world.shape
+        n = self.env.n_robots
+        # per agent a window of the mean and of the variance (float64 gathered, float32 handed
+        # out), and the two grids padded by the window
+        check_memory(
+            2 * (n * window * window * (8 + 4) + 8 * (ny + window) * (nx + window)),
+            f"window: a window of {window} x {window} cells for each of {n} robots",
+        )
         self.comm_range = float(comm_range)
         self.window = window
         self.k = neighbors

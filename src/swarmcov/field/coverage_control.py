@@ -36,6 +36,7 @@ from ..errors import ConfigError
 
 __all__ = [
     "BND_COLUMNS",
+    "MAP_BYTES_PER_CELL",
     "VARIANTS",
     "Polygon",
     "Environment",
@@ -60,6 +61,9 @@ a build or machine without CUDA) standardises both axes by ``sx``; ``cuda`` (the
 ``generate_world_map`` kernel) by ``sx`` and ``sy``. Both ignore ``rho``."""
 
 _EPS = 1e-10  # CoverageControl's kEps
+#: Memory a cell of the world map takes while it is made, at most: the map, the polygons' map
+#: and a temporary (float64).
+MAP_BYTES_PER_CELL = 24
 _MIN_FACTOR = 1e-5  # below it the map is left unnormalised ("parity with CUDA code")
 _DIGITS = 19  # CoverageControl's kMaxPrecision: std::numeric_limits<long double>::digits10 + 1
 

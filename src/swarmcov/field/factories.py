@@ -68,8 +68,14 @@ def coverage_control_field(config: Any, world: Any) -> Any:
     """``[field] kind = "coverage_control"``: the world map of a CoverageControl environment
     file; ``map_size`` defaults to ``round(max(xmax, ymax) / resolution)`` (CoverageControl's
     world starts at the origin)."""
+    from ..config.resources import check_memory
     from ..errors import ConfigError
-    from .coverage_control import CoverageControlField, environment_from_bumps, read_environment
+    from .coverage_control import (
+        MAP_BYTES_PER_CELL,
+        CoverageControlField,
+        environment_from_bumps,
+        read_environment,
+    )
 
     f = config.field
     if f.file is None:
@@ -87,6 +93,8 @@ def coverage_control_field(config: Any, world: Any) -> Any:
                 f"(CoverageControl's world is [0, map_size * resolution]^2), got domain "
                 f"{list(world.domain)}; set field.map_size"
             )
+    key = "field.map_size" if f.map_size is not None else "field.resolution"
+    check_memory(size * size * MAP_BYTES_PER_CELL, f"{key}: a world map of {size} x {size} cells")
     return CoverageControlField.from_environment(
         env,
         map_size=size,

@@ -27,6 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..config.resources import check_navigation
 from ..errors import ConfigError
 from .simulate import NavigationSpec
 
@@ -52,10 +53,11 @@ def circle_spec(robots: int = 250, circle_radius: float = 200.0) -> NavigationSp
     robots = _count(robots)
     radius = 1.5
     circle_radius = max(circle_radius, robots * 3 * radius / (2 * math.pi))
-    ang = 2 * math.pi * np.arange(robots) / robots
-    starts = circle_radius * np.column_stack([np.cos(ang), np.sin(ang)])
     v_pref, dt = 1.0, 0.25
     straight_steps = 2 * circle_radius / v_pref / dt
+    check_navigation(robots, int(math.ceil(4 * straight_steps)), 10)  # before any array
+    ang = 2 * math.pi * np.arange(robots) / robots
+    starts = circle_radius * np.column_stack([np.cos(ang), np.sin(ang)])
     return NavigationSpec(
         starts=starts,
         goals=-starts,
@@ -78,6 +80,8 @@ def blocks_spec(robots: int = 100) -> NavigationSpec:
     k = math.isqrt(n // 4)
     if 4 * k * k != n:
         raise ConfigError(f"robots: the blocks preset needs 4 k^2 robots (4, 16, 36, ...), got {n}")
+    far = math.hypot(130.0 + 10.0 * (k - 1), 130.0 + 10.0 * (k - 1))  # the longest way, below
+    check_navigation(n, int(math.ceil(4 * far / 0.25)), 10)  # before any array
     starts, goals = [], []
     for i in range(k):  # the order of Blocks.cc: four robots per lattice point
         for j in range(k):

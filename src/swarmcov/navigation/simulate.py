@@ -46,6 +46,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import __version__
+from ..config.resources import check_navigation
 from ..config.toml import load_toml, read_text
 from ..errors import ConfigError
 from ..io import atomic_output_dir, write_json
@@ -283,6 +284,7 @@ def load_navigation(name_or_path: str | Path, robots: int | None = None) -> Navi
         raise ConfigError(
             f"robots: the file {path} defines {spec.robots} robots; --robots only resizes presets"
         )
+    check_navigation(spec.robots, spec.max_steps, spec.max_neighbors)
     return spec
 
 
@@ -359,6 +361,7 @@ def simulate(
     ``progress(1)`` is called after every step when given (the number of steps just done, so
     a ``tqdm`` bar's ``update`` can be passed directly; the total is ``spec.max_steps``).
     """
+    check_navigation(spec.robots, spec.max_steps, spec.max_neighbors)  # refused before a step
     nav = spec.navigator()
     n = spec.robots
     pos = np.array(spec.starts, dtype=float)

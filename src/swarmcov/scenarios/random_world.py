@@ -20,7 +20,12 @@ import numpy as np
 import tomli_w
 
 from ..errors import ConfigError
-from ..field.coverage_control import Environment, format_environment, format_positions
+from ..field.coverage_control import (
+    MAP_BYTES_PER_CELL,
+    Environment,
+    format_environment,
+    format_positions,
+)
 from ..seeds import check_seed
 from ..world.occupancy import CELL_RANGE
 
@@ -34,6 +39,7 @@ __all__ = [
     "PARAMS_FILE",
     "RESOLUTION_RANGE",
     "check_parameters",
+    "check_world_memory",
 ]
 
 ENV_FILE = "world.env"
@@ -145,6 +151,36 @@ def check_parameters(
             raise refuse("spacing", rule, spacing)
 
 
+#: Memory a feature takes while the world is drawn and written, about (measured: 530 bytes).
+FEATURE_BYTES = 600
+
+
+def check_world_memory(
+    features: int, robots: int, size: int, *, names: dict[str, str] | None = None
+) -> None:
+    """Raise a one-line :class:`~swarmcov.errors.ConfigError` naming the parameter of the
+    largest part when the world, drawn and then run, would need more memory than the limit
+    (:func:`swarmcov.config.resources.memory_limit`): the features drawn and written
+    (:data:`FEATURE_BYTES` each), the mission's navigator for ``robots`` (every other robot a
+    neighbour, as the scenario sets it) and the ``size x size`` map the field is read into
+    (:data:`MAP_BYTES_PER_CELL` a cell). Call it after :func:`check_parameters`."""
+    from ..config.resources import check_memory, navigation_memory
+
+    where = {**_NAMES, **(names or {})}
+    parts = {
+        "features": int(features) * FEATURE_BYTES,
+        "robots": navigation_memory(int(robots), 0, None)["navigator"],
+        "size": int(size) * int(size) * MAP_BYTES_PER_CELL,
+    }
+    what = {"features": "features", "robots": "navigator", "size": "map"}
+    key = max(parts, key=lambda k: parts[k])
+    check_memory(
+        sum(parts.values()),
+        f"{where[key]}: a world of {features} features, {robots} robots and a {size} x {size} map",
+        parts=(what[key], parts[key], where[key]),
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class RandomWorld:
     """A drawn world: the CoverageControl ``environment``, start ``positions (n, 2)`` and the
@@ -212,6 +248,7 @@ def random_world(
     Parameters out of their ranges (:func:`check_parameters`) raise ConfigError."""
     check_seed(seed, "seed")
     check_parameters(features, robots, size, resolution, sigma, peak, spacing, iterations)
+    check_world_memory(features, robots, size)
     side = size * float(resolution)
     rng = np.random.default_rng(seed)
     bnds = np.zeros((features, 6))

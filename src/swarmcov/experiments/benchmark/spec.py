@@ -42,13 +42,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ...config import Config, canonical_key
+from ...config import Config, canonical_key, check_resources
 from ...config.toml import resolve_key_paths
 from ...errors import ConfigError
 from ...io import check_distinct_names, safe_name
 from ...scenarios import list_scenarios, load_scenario
 from ...seeds import SEED_RANGE, is_seed
-from ..sweep.spec import RunSpec, Sweep, run_id
+from ..sweep.spec import RunSpec, Sweep, _check_size, run_id
 from .worlds import UNPLACED, RandomWorldSpec, draw, parse_random, world_config, write_worlds
 
 __all__ = [
@@ -164,6 +164,8 @@ class Benchmark:
 
     def with_seeds(self, count: int) -> Benchmark:
         """The same benchmark with seeds ``0..count-1``."""
+        if isinstance(count, int) and not isinstance(count, bool) and count > 0:
+            _check_runs(len(self.worlds), len(self.controllers), count, "--seeds")
         return replace(self, seeds=_seeds(count, "--seeds"))
 
     def runs(self) -> list[RunSpec]:
@@ -183,6 +185,7 @@ class Benchmark:
             for c in self.controllers:
                 try:
                     config = c.apply(w.config)
+                    check_resources(config)  # the memory of its runs, before any starts
                 except ConfigError as exc:
                     where = f"{self.source}: world {w.label!r}, controller {c.label!r}"
                     raise ConfigError(f"{where}: {exc}") from None
@@ -274,12 +277,43 @@ def _apply(config: Config, overrides: tuple[tuple[str, Any], ...], where: str) -
         raise ConfigError(f"{where}: {exc}") from None
 
 
+def _seed_count(value: Any) -> int | None:
+    """How many seeds ``value`` (a count or a list) stands for; None if it is neither."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    return len(value) if isinstance(value, list) else None
+
+
+def _check_runs(worlds: int, controllers: int, seeds: int, where: str) -> None:
+    """The sweep's limit on its runs (:data:`~swarmcov.experiments.sweep.spec.MAX_RUNS`)."""
+    _check_size(
+        worlds * controllers * seeds,
+        f"{where}: {worlds} worlds x {controllers} controllers x {seeds} seeds",
+    )
+
+
+def _count_runs(data: dict[str, Any], source: str) -> None:
+    """The runs of a benchmark file counted before anything is parsed or drawn (a random
+    world stands for one world a seed), against the sweep's limit."""
+    seeds, worlds, controllers = data["seeds"], data["worlds"], data["controllers"]
+    if not (isinstance(worlds, list) and isinstance(controllers, list)):
+        return  # refused with the reason when parsed
+    n_seeds = _seed_count(seeds) or 1
+    n_worlds = 0
+    for item in worlds:
+        drawn = isinstance(item, dict) and "random" in item
+        n_worlds += max(1, (_seed_count(item.get("seeds")) or 1) if drawn else 1)
+    _check_runs(n_worlds, max(1, len(controllers)), max(1, n_seeds), f"{source}: seeds")
+
+
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise ConfigError(f"{where}: a count must be >= 1, got {value}")
+        _check_size(value, where)
         return tuple(range(value))
     if isinstance(value, list) and value:
+        _check_size(len(value), where)
         bad = [s for s in value if not is_seed(s)]
         if bad:
             raise ConfigError(f"{where}: each seed must be {SEED_RANGE}, got {bad[0]!r}")
@@ -387,6 +421,7 @@ def parse_benchmark(
     for key in ("seeds", "marks", "worlds", "controllers"):
         if key not in data:
             raise ConfigError(f"{source}: {key}: required")
+    _count_runs(data, source)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}: description: must be a string, got {description!r}")
