@@ -21,14 +21,27 @@ mission's step (paired: the same iteration of the same trajectory). The target i
 environment step with the expert at most 1.10 x a mission step (wall time, paired). The
 environment runs its mission in the caller's thread (``observe``, then ``act``).
 
-    python bench/bench_envs.py [--iterations 40] [--seeds 4]
+``--baseline REV`` also times the code of a revision (default: the last one whose environment
+ran its mission on a worker thread, handing every decision over through queues) in a temporary
+git worktree: each seed runs once with each code, in its own subprocess (compilation excluded
+there too), the two alternating which goes first; the table then gives both and the paired
+ratios of this code's step to the baseline's (same seed, same iteration, same trajectory).
+Code without ``Mission.observe`` replays the goals through its ``external`` controller.
+
+    python bench/bench_envs.py [--iterations 40] [--seeds 4] [--baseline [REV]]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -39,6 +52,9 @@ import swarmcov.envs
 from swarmcov.envs.features import from_unit
 
 TARGET_RATIO = 1.10
+ROOT = Path(__file__).resolve().parents[1]
+BASELINE = "1b189d5"  # the last commit with the worker thread and its hand-overs
+HALVES = hasattr(swarmcov.Mission, "observe")  # else the code of the baseline
 NAMES = {
     "mission": "Mission.step, the paper's controller (the expert's draws)",
     "env+expert": "env.step, following info['expert_action']",
@@ -79,7 +95,11 @@ def _one_seed(overrides: list[str], seed: int, runs: Runs) -> float:
     mission = swarmcov.Mission(config, seed=seed)
     expert_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
     mission.controller = _OwnDraws(mission.controller, expert_rng)
-    replay = swarmcov.Mission(config, seed=seed)
+    if HALVES:
+        replay = swarmcov.Mission(config, seed=seed)
+    else:
+        swarmcov.envs.register_external()
+        replay = swarmcov.Mission(config.replace_key("controller.name", "external"), seed=seed)
     env, env_replay = _make(overrides, True), _make(overrides, False)
     world = env.unwrapped.world
     _, info = env.reset(seed=seed)
@@ -90,8 +110,12 @@ def _one_seed(overrides: list[str], seed: int, runs: Runs) -> float:
         out["env"] = env.step(action)
 
     def step_replay(action):
-        replay.observe()
-        replay.act(from_unit(world, action))
+        if HALVES:
+            replay.observe()
+            replay.act(from_unit(world, action))
+        else:
+            replay.controller.set_goals(from_unit(world, action))
+            replay.step()
 
     def step_mission(action):
         mission.step()
@@ -123,11 +147,116 @@ def _paired(a: list[tuple[float, float]], b: list[tuple[float, float]], k: int) 
     return statistics.median(ratios)
 
 
+def _child(iterations: int, seed: int) -> int:
+    """One seed's runs as JSON on stdout (``--child``, in a baseline comparison)."""
+    _one_seed(["iterations=2", "navigation.timeout=0.5"], 0, {k: [] for k in NAMES})  # compile
+    runs: Runs = {k: [] for k in NAMES}
+    gap = _one_seed([f"iterations={iterations}"], seed, runs)
+    print(json.dumps({"runs": runs, "gap": gap, "file": swarmcov.__file__}))
+    return 0
+
+
+def _in_child(src: Path, iterations: int, seed: int) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    cmd = [
+        sys.executable,
+        __file__,
+        "--child",
+        "--iterations",
+        str(iterations),
+        "--seed",
+        str(seed),
+    ]
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    if not got["file"].startswith(str(src)):
+        raise RuntimeError(f"the child imported {got['file']}, not the code under {src}")
+    return got
+
+
+def _compare(args, rec: Results) -> int:
+    """This code against ``args.baseline``, seed by seed in subprocesses, alternating."""
+    runs: dict[str, Runs] = {"baseline": {k: [] for k in NAMES}, "now": {k: [] for k in NAMES}}
+    gaps = []
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.baseline],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            trees = [("baseline", base / "src"), ("now", ROOT / "src")]
+            for seed in range(args.seeds):
+                for name, src in trees[seed % 2 :] + trees[: seed % 2]:  # each first in turn
+                    got = _in_child(src, args.iterations, seed)
+                    for k in NAMES:
+                        runs[name][k] += [tuple(x) for x in got["runs"][k]]
+                    gaps.append(got["gap"])
+        finally:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], check=True
+            )
+    print(
+        f"scenario1, {args.iterations} iterations x {args.seeds} seeds, this code and "
+        f"{args.baseline} (baseline); final positions of mission and environment within "
+        f"{max(gaps):.1e}"
+    )
+    print(
+        f"  {'':14s} {'baseline wall':>13s} {'cpu':>6s}  {'now wall':>8s} {'cpu':>6s}"
+        "   now / baseline (paired): wall, cpu"
+    )
+    table = []
+    for k in NAMES:
+        med = {
+            name: [1e3 * float(np.nanmedian([t[i] for t in runs[name][k]])) for i in (0, 1)]
+            for name in runs
+        }
+        rw, rc = (_paired(runs["now"][k], runs["baseline"][k], i) for i in (0, 1))
+        table.append({"step": k, "what": NAMES[k], "baseline_wall_ms": med["baseline"][0],
+                      "baseline_cpu_ms": med["baseline"][1], "wall_ms": med["now"][0],
+                      "cpu_ms": med["now"][1], "ratio_wall": rw, "ratio_cpu": rc})  # fmt: skip
+        print(
+            f"  {k:14s} {med['baseline'][0]:13.2f} {med['baseline'][1]:6.2f}  "
+            f"{med['now'][0]:8.2f} {med['now'][1]:6.2f}   {rw:5.3f}, {rc:5.3f}   {NAMES[k]}"
+        )
+    for name in runs:
+        w, c = (_paired(runs[name]["env replay"], runs[name]["mission replay"], i) for i in (0, 1))
+        e, ec = (_paired(runs[name]["env+expert"], runs[name]["mission"], i) for i in (0, 1))
+        print(
+            f"{name:8s}: env replay / mission replay {w:.3f}, {c:.3f} (wall, cpu); "
+            f"env+expert / mission {e:.3f}, {ec:.3f}"
+        )
+        rec.value(f"{name}_env_over_mission", {"wall": e, "cpu": ec})
+        rec.value(f"{name}_replay_ratio", {"wall": w, "cpu": c})
+    env_now = _paired(runs["now"]["env+expert"], runs["baseline"]["env+expert"], 0)
+    verdict = "met" if env_now <= 1.0 else "not met"
+    line = (
+        f"target: env step no slower than the baseline's (wall, paired): {env_now:.3f} x, {verdict}"
+    )
+    print(line)
+    rec.table("compare", table)
+    rec.value("iterations", args.iterations)
+    rec.value("seeds", args.seeds)
+    rec.value("baseline", args.baseline)
+    rec.value("max_final_gap", max(gaps))
+    rec.target(line, verdict == "met")
+    rec.save()
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--seeds", type=int, default=4)
+    p.add_argument("--baseline", nargs="?", const=BASELINE, default=None, metavar="REV")
+    p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.child:
+        return _child(args.iterations, args.seed)
+    if args.baseline is not None:
+        return _compare(args, Results("bench_envs_baseline", packages=("gymnasium", "pettingzoo")))
     rec = Results("bench_envs", packages=("gymnasium", "pettingzoo"))
     _one_seed(["iterations=2", "navigation.timeout=0.5"], 0, {k: [] for k in NAMES})  # compile
 
