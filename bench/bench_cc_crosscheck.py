@@ -1,14 +1,16 @@
 """The cc32 worlds against CoverageControl: swarmcov's clairvoyant scored by CoverageControl's
 objective, and CoverageControl's own ClairvoyantCVT on the same worlds and starts.
 
-    /work/venv/bin/python bench/bench_cc_crosscheck.py [--benchmark DIR] [--worlds 10]
+    /work/venv/bin/python bench/bench_cc_crosscheck.py [--benchmark DIR] [--worlds 10] [--csv F]
 
 With ``--benchmark DIR`` (``swarmcov benchmark cc32 --out DIR``, finished or not) the
 finished runs of the preset's ``clairvoyant`` (the oracle, its ``restarts``) are read from it,
-and those of ``clairvoyant-online`` (``restarts = 0``, CoverageControl's ``ClairvoyantCVT``
-reading) for the ``online`` column; otherwise the clairvoyant of the ``cc32`` preset
-is run on the first ``--worlds`` worlds into ``--out`` (default: a temporary directory) on
-``--workers`` workers.
+and those of ``clairvoyant-online`` (``restarts = 0`` deciding every step, CoverageControl's
+``ClairvoyantCVT`` like for like) and ``clairvoyant-online-20`` (the same deciding every 20
+steps) for the ``online`` columns; otherwise the three clairvoyants of the ``cc32`` preset
+are run on the first ``--worlds`` worlds into ``--out`` (default: a temporary directory) on
+``--workers`` workers. ``--csv F`` also writes the table to ``F`` (one row per world, the
+columns below under the names of ``bench/results/bench_cc_crosscheck.json``).
 For each world, with CoverageControl's core (``coverage_control._core``, its 1 m world map):
 
 - ``start``: ``CoverageSystem::GetObjectiveValue()`` at the start positions;
@@ -16,9 +18,12 @@ For each world, with CoverageControl's core (``coverage_control._core``, its 1 m
 - ``CC``: the objective after 600 steps (dt 1 s) of CoverageControl's ``ClairvoyantCVT`` from
   the same start, over ``start``;
 - ``online``: the objective at the final positions of swarmcov's ``clairvoyant-online`` run of
-  the world (plain online Lloyd on the truth), over ``start`` (``-`` when there is none);
-- ``ratio``: swarmcov / CC (target <= 1.10), and both end positions' cost by swarmcov's own
-  measure (8 m cells, ``swarmcov.partition.coverage_cost``) over its start value;
+  the world (plain online Lloyd on the truth, deciding every step as ``ClairvoyantCVT``), over
+  ``start`` (``-`` when there is none); ``on-20``: the same for ``clairvoyant-online-20``
+  (deciding every ``--hold`` steps);
+- ``ratio``: swarmcov / CC (target <= 1.10), ``on/CC``: online / CC (the like-for-like
+  comparison), and both end positions' cost by swarmcov's own measure (8 m cells,
+  ``swarmcov.partition.coverage_cost``) over its start value;
 - ``CC-h20``: ClairvoyantCVT's goals held 20 steps (``--hold``), as swarmcov's ``replan``
   strategy decides every 20 steps: a diagnostic of how much of a gap is the decision rate;
 - ``L30`` and ``Lfix``: Lloyd's algorithm on swarmcov's grid of the truth, without navigation,
@@ -51,11 +56,15 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 TARGET = 1.10
 
 
-def clairvoyant_runs(directory: Path, restarts: int) -> list[tuple[str, Path, Path]]:
+def clairvoyant_runs(
+    directory: Path, restarts: int, every: int | None = None
+) -> list[tuple[str, Path, Path]]:
     """``(world, run directory, world folder)`` of the finished clairvoyant runs with
     ``restarts`` of random worlds in a benchmark directory (read from the runs' ``config.toml``,
-    so a benchmark still running will do), sorted by world."""
+    so a benchmark still running will do), sorted by world; with ``every``, only those
+    deciding every ``every`` steps (``mission.replan_every_steps`` under strategy replan)."""
     from swarmcov.config import read_toml
+    from swarmcov.mission.replan import DEFAULT_STEPS as DEFAULT
 
     out = []
     for run_dir in sorted((directory / "sweep" / "runs").iterdir()):
@@ -66,10 +75,30 @@ def clairvoyant_runs(directory: Path, restarts: int) -> list[tuple[str, Path, Pa
             config.controller.name == "clairvoyant"
             and config.controller.params.get("restarts", 0) == restarts
             and config.field.kind == "coverage_control"
+            and (every is None or config.mission.params.get("replan_every_steps", DEFAULT) == every)
         ):
             folder = Path(str(config.field.file)).parent
             out.append((folder.name, run_dir, folder))
     return sorted(out, key=lambda r: (len(r[0]), r[0]))
+
+
+def _f(value: float | None, width: int, digits: int) -> str:
+    return f"{'-':>{width}s}" if value is None else f"{value:{width}.{digits}f}"
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """The table's rows as CSV (columns in the rows' order, floats as Python prints them,
+    an empty field for a missing value), written atomically."""
+    import csv
+    import io
+
+    from swarmcov.io import write_text_atomic
+
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, out.getvalue())
 
 
 def restart_goals(run, start, restarts: int):
@@ -123,6 +152,7 @@ def main() -> int:
     p.add_argument("--hold", type=int, default=20, help="steps the CC-h column holds goals (20)")
     p.add_argument("--lloyd", type=int, default=300, help="Lloyd iterations at most (300)")
     p.add_argument("--restarts", type=int, default=10, help="restarts of the R column (10)")
+    p.add_argument("--csv", type=Path, help="also write the table to this CSV file")
     args = p.parse_args()
     rec = Results("bench_cc_crosscheck", packages=("coverage-control",))
 
@@ -145,9 +175,8 @@ def main() -> int:
         preset = load_benchmark("cc32")
         if directory is None:
             bench = preset
-            clair = tuple(
-                c for c in bench.controllers if c.label in ("clairvoyant", "clairvoyant-online")
-            )
+            labels = ("clairvoyant", "clairvoyant-online", "clairvoyant-online-20")
+            clair = tuple(c for c in bench.controllers if c.label in labels)
             bench = replace(bench, worlds=bench.worlds[: args.worlds], controllers=clair)
             directory = args.out if args.out is not None else Path(tmp) / "cc32-clairvoyant"
             t0 = time.perf_counter()
@@ -155,12 +184,13 @@ def main() -> int:
             print(f"swarmcov clairvoyant: {time.perf_counter() - t0:.0f} s -> {directory}")
         oracle = dict(next(c for c in preset.controllers if c.label == "clairvoyant").params)
         runs = clairvoyant_runs(directory, int(oracle.get("restarts", 0)))[: args.worlds]
-        online = {w: r for w, r, _ in clairvoyant_runs(directory, 0)}
+        online = {w: r for w, r, _ in clairvoyant_runs(directory, 0, every=1)}
+        online20 = {w: r for w, r, _ in clairvoyant_runs(directory, 0, every=args.hold)}
         if not runs:
             raise SystemExit(f"{directory}: no finished clairvoyant run of a random world")
         print(
-            f"{'world':8s} {'start (CC)':>12s} {'swarmcov':>9s} {'online':>7s} {'CC':>9s} "
-            f"{'ratio':>7s} "
+            f"{'world':8s} {'start (CC)':>12s} {'swarmcov':>9s} {'online':>7s} "
+            f"{f'on-{args.hold}':>7s} {'CC':>9s} {'ratio':>7s} {'on/CC':>7s} "
             f"{'swarmcov*':>9s} {'CC*':>9s} {f'CC-h{args.hold}':>8s} {'L30*':>7s} {'Lfix*':>7s} "
             f"{'CC s':>6s} {'NO':>7s} {'R':>7s}"
         )
@@ -173,10 +203,13 @@ def main() -> int:
                 raise SystemExit(f"{label}: the run's start is not the folder's world.pos")
             c0 = cc_objective(core, folder, start)
             ours = cc_objective(core, folder, final) / c0
-            plain = "-"
+            plain, plain20 = None, None
             if label in online:
                 end = load_run(online[label]).positions[-1]
-                plain = f"{cc_objective(core, folder, end) / c0:.4f}"
+                plain = cc_objective(core, folder, end) / c0
+            if label in online20:
+                end = load_run(online20[label]).positions[-1]
+                plain20 = cc_objective(core, folder, end) / c0
             t0 = time.perf_counter()
             cc_final = cc_clairvoyant(core, folder, args.steps)
             cc_time = time.perf_counter() - t0
@@ -196,15 +229,18 @@ def main() -> int:
             near = cc_objective(core, folder, cc_near_optimal(core, folder)) / c0
             restarts = cc_objective(core, folder, restart_goals(run, start, args.restarts)) / c0
             table.append(
-                {"world": label, "start_cc": c0, "swarmcov": ours,
-                 "online": None if plain == "-" else float(plain), "cc": theirs,
-                 "ratio": ours / theirs, "swarmcov_own": ours_sw, "cc_own": theirs_sw,
+                {"world": label, "start_cc": c0, "swarmcov": ours, "online": plain,
+                 f"online_{args.hold}": plain20, "cc": theirs, "ratio": ours / theirs,
+                 "online_ratio": None if plain is None else plain / theirs,
+                 "swarmcov_own": ours_sw, "cc_own": theirs_sw,
                  f"cc_h{args.hold}": held / c0, "lloyd30_own": lloyd[min(29, len(lloyd) - 1)],
                  "lloyd_fixed_own": lloyd[-1], "cc_s": cc_time, "near_optimal": near,
                  "restarts": restarts}
             )  # fmt: skip
             print(
-                f"{label:8s} {c0:12.4e} {ours:9.4f} {plain:>7s} {theirs:9.4f} {ours / theirs:7.3f} "
+                f"{label:8s} {c0:12.4e} {ours:9.4f} {_f(plain, 7, 4)} {_f(plain20, 7, 4)} "
+                f"{theirs:9.4f} {ours / theirs:7.3f} "
+                f"{_f(None if plain is None else plain / theirs, 7, 3)} "
                 f"{ours_sw:9.4f} {theirs_sw:9.4f} {held / c0:8.4f} "
                 f"{lloyd[min(29, len(lloyd) - 1)]:7.4f} {lloyd[-1]:7.4f} {cc_time:6.1f} "
                 f"{near:7.4f} {restarts:7.4f}"
@@ -222,6 +258,9 @@ def main() -> int:
     rec.value("restarts", args.restarts)
     rec.target(line.lstrip("* "), worst <= TARGET)
     rec.save()
+    if args.csv is not None:
+        write_csv(args.csv, table)
+        print(f"table -> {args.csv}")
     return 0 if worst <= TARGET else 1
 
 
