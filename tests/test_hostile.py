@@ -1584,6 +1584,11 @@ def test_hostile(row: Row, tmp_path, capsys, monkeypatch, request):
             cleanup()
 
 
+def test_issue_22_items_11_13_14_15_16_18_have_rows():
+    items = {row.item for row in ROWS}
+    assert {"r3.11", "r3.13", "r3.14", "r3.15", "r3.16", "r3.18"} <= items
+
+
 def test_every_item_has_a_row():
     items = {row.item for row in ROWS}
     assert {"1", "4", "8", "9", "10", "11", "13", "config"} <= items
