@@ -504,12 +504,12 @@ class Mission:
           passed once the next one is in sight; a robot then pushed back (by the robots it
           avoids) behind the obstacle it had seen past would press against it forever, toward
           a waypoint it can no longer reach straight.
-        - One that sees it in a standstill of the swarm (every robot still, those at their goal
-          too) is held by the others and by the clearance they all keep (two robots at a door,
-          each ``r + c`` from a jamb and ``2 (r + c)`` from the other, neither yielding; one
-          among parked robots near its goal): the next :data:`REROUTE_STEPS` steps are taken
-          without the clearance margin, which the safety projection does not need (it keeps
-          ``2 r`` between robots and ``r`` from obstacles).
+        - In a deadlock (every robot still, those at their goal too, and two or more short of
+          it) those that see their waypoint are held by each other and by the clearance they
+          all keep (two robots at a door, each ``r + c`` from a jamb and ``2 (r + c)`` from the
+          other, neither yielding): the next :data:`REROUTE_STEPS` steps are taken without the
+          clearance margin, which the safety projection does not need (it keeps ``2 r``
+          between robots and ``r`` from obstacles).
 
         Checked every quarter of the stall window, a robot so held is on its way again before it
         would count as stalled."""
@@ -523,7 +523,7 @@ class Mission:
         seen = segment_clear(
             s.positions[rows], padded.targets(index)[rows], self.world.obstacle_set, radius
         )
-        squeeze = bool(np.all(still) and np.any(seen))
+        squeeze = bool(np.all(still) and len(rows) >= 2 and np.any(seen))  # a deadlock
         lost = rows[~seen]
         if not len(lost):
             return padded, index, squeeze

@@ -8,6 +8,7 @@ order of :data:`swarmcov.record.METRIC_COLUMNS` (checked when the recorder is bu
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
@@ -29,6 +30,7 @@ __all__ = [
     "STALL_WINDOW",
     "min_pair_distance",
     "nearest_distances",
+    "normalized_cost",
     "nearest_distances_of_steps",
 ]
 
@@ -38,9 +40,10 @@ TIMED_STAGES = ("estimation", "partition", "planning", "navigation")
 STALL_WINDOW = 20
 #: ... as a net displacement below this fraction of ``v_max * dt`` per step, ...
 STALL_FRACTION = 0.02
-#: ... of a robot not at its goal whose every other robot within this many radii (centre to
-#: centre) is stalled too: nobody near it (nothing but obstacles and the boundary can be holding
-#: it back), or a group frozen as a whole (nobody in it moves or has arrived to make room).
+#: ... of a robot not at its goal whose nearest other robot's centre is farther than this many
+#: radii (nobody near it: nothing but obstacles and the boundary can be holding it back), or of
+#: any robot not at its goal in a deadlock: every robot as still (those at their goal too) and
+#: two or more short of it (they wait for each other, and nobody moves who could make room).
 ISOLATION_RADII = 6.0
 
 
@@ -93,6 +96,15 @@ def min_pair_distance(positions: np.ndarray) -> float:
     return float(nearest_distances(positions).min()) if len(positions) >= 2 else np.inf
 
 
+def normalized_cost(cost: float, start: float) -> float:
+    """``cost_normalized``: the true cost over its value at the start positions; 0 when that is
+    0 (a field that is 0 wherever it is weighed, so the cost is 0 from any positions: nothing
+    is left to cover), and inf for a cost above a start of 0."""
+    if start > 0:
+        return cost / start
+    return 0.0 if cost <= 0 else math.inf
+
+
 def _progress(m: Mission) -> dict[str, Any]:
     s = m._state
     return {"iteration": s.iteration, "mission_time_s": s.steps * m.config.navigation.dt}
@@ -115,7 +127,7 @@ def _costs(m: Mission) -> dict[str, Any]:
     return {
         "cost_true": float(cost_true),
         "cost_estimated": float(cost_estimated),
-        "cost_normalized": float(cost_true) / start if start > 0 else float("nan"),
+        "cost_normalized": normalized_cost(float(cost_true), start),
     }
 
 
@@ -285,9 +297,10 @@ class Recorder:
         """The clearances and stalled robots of the steps recorded since the last flush, in
         their order: the stalled ones are not at their goal, moved less than
         :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last :data:`STALL_WINDOW`
-        steps of the iteration, and have nobody within :data:`ISOLATION_RADII` radii who is not
-        stalled too: nobody near, or a group frozen as a whole (a group held back by a robot
-        that moves or has arrived is not stalled). The least obstacle clearance of each of these
+        steps of the iteration, and have nobody within :data:`ISOLATION_RADII` radii or are in a
+        deadlock (every robot as still and two or more short of their goals; one who waits
+        while another moves, or alone among parked robots, is not stalled). The least obstacle
+        clearance of each of these
         steps comes from one call and their robot distances from one pass over all pairs (per
         step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
         than in search); each value is the one a query of its step alone gives."""
@@ -310,19 +323,10 @@ class Recorder:
             to_goal = steps[k] - goals[k]
             still = _length(moved) < self.stall_distance
             short = _length(to_goal) >= self._arrival
-            stalled = still & short
-            reach = ISOLATION_RADII * self.radius
-            # a stalled robot with robots near: stalled if they all are (a frozen group)
-            for a in np.flatnonzero(np.any(stalled & (near[k] <= reach), axis=1)):
-                p = steps[k[a]]
-                d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-                np.fill_diagonal(d, np.inf)
-                close = d <= reach
-                while True:  # until every robot near a stalled one is stalled (at most n passes)
-                    kept = stalled[a] & ~np.any(close & ~stalled[a][None, :], axis=1)
-                    if np.array_equal(kept, stalled[a]):
-                        break
-                    stalled[a] = kept
+            alone = near[k] > ISOLATION_RADII * self.radius
+            # a deadlock: nobody moves anywhere and two or more wait (for each other)
+            deadlock = np.all(still, axis=1) & (np.count_nonzero(still & short, axis=1) >= 2)
+            stalled = still & short & (alone | deadlock[:, None])
             count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count
@@ -338,8 +342,7 @@ class Recorder:
 
     def cost(self, step: int, time_s: float, cost_true: float) -> None:
         """One row of ``cost.csv``: the true coverage cost after navigation step ``step``."""
-        start = self.initial_cost
-        normalized = cost_true / start if start > 0 else float("nan")
+        normalized = normalized_cost(cost_true, self.initial_cost)
         self.cost_rows.append((step, time_s, cost_true, normalized))
 
     def log(self, **arrays: np.ndarray) -> None:
