@@ -427,3 +427,25 @@ def test_clairvoyant_matches_coverage_control_on_a_random_world(tmp_path) -> Non
     assert theirs < 0.5  # CoverageControl's Lloyd covers
     assert ours <= 1.10 * theirs
     assert abs(ours - held) <= 0.03 * held
+
+
+@pytest.mark.parametrize(
+    "mark, step", [(1.0, 1.0), (30.0, 1.0), (10.0, 3.0), (0.1, 0.3), (7.0, 0.7), (1.0, 0.1)]
+)
+def test_the_curve_bound_counts_the_points_the_analysis_makes(mark, step):
+    """The bound on a cost curve's points (checked when the file is read) counts exactly the
+    times the analysis computes a cost at; the largest count allowed is read, one more is not."""
+    from swarmcov.experiments.benchmark.analysis import curve_times
+    from swarmcov.experiments.benchmark.spec import MAX_CURVE_POINTS, _curve_points
+
+    text = (
+        f'marks = [{mark}]\nseeds = 1\ncurve_step = {step}\n[[worlds]]\nlabel = "s1"\n'
+        'scenario = "scenario1"\n[[controllers]]\nname = "lloyd"\n'
+    )
+    bench = parse_benchmark(text)
+    assert _curve_points(bench.horizon, bench.curve_step) == len(curve_times(bench))
+    edge = text.replace(f"curve_step = {step}", f"curve_step = {mark / (MAX_CURVE_POINTS - 1)}")
+    assert len(curve_times(parse_benchmark(edge))) == MAX_CURVE_POINTS
+    over = text.replace(f"curve_step = {step}", f"curve_step = {mark / MAX_CURVE_POINTS}")
+    with pytest.raises(ConfigError, match=rf"more than {MAX_CURVE_POINTS}; set curve_step >="):
+        parse_benchmark(over)

@@ -1117,6 +1117,34 @@ ROWS += [
         r"run needs about [\d.]+ GiB of memory, more than the limit of",
         _all(_no_sweep, _write("bench.toml", _BENCH + "[set]\nrobots = 100000\n")),
         max_seconds=20),
+    # 9. a benchmark's cost curves bounded when the file is read
+    Row("benchmark-curve-step-inf", "r3.9",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: curve_step: must be a finite time > 0 \(s\), got inf$",
+        _all(_no_sweep, _write("bench.toml", "curve_step = inf\n" + _BENCH))),
+    Row("benchmark-curve-step-1e-7", "r3.9",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: curve_step: 1e-07 s up to the last mark \(1 s\) "
+        r"gives cost curves of 10000001 points, more than 10000; set curve_step >= 0\.00010001 s "
+        r"or lower the marks$",
+        _all(_no_sweep, _write("bench.toml", "curve_step = 1e-7\n" + _BENCH))),
+    Row("benchmark-mark-1e15", "r3.9",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: curve_step: 1 s up to the last mark \(1e\+15 s\) "
+        r"gives cost curves of 1000000000000001 points, more than 10000",
+        _all(_no_sweep, _write("bench.toml", _BENCH.replace("[1.0]", "[1e15]")))),
+    Row("benchmark-2000-marks", "r3.9",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: marks: 2000 marks, more than 1000$",
+        _all(_no_sweep, _write("bench.toml", _BENCH.replace(
+            "[1.0]", str([float(k) for k in range(1, 2001)]))))),
+    Row("benchmark-curves-over-memory-limit", "r3.9",
+        ("benchmark", "{tmp}/bench.toml", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+bench\.toml: curve_step: cost curves of 1001 points \(curve_step "
+        r"0\.1 s up to 100 s\) for 100 runs needs about 6\.1 MiB of memory, more than the limit "
+        r"of 976\.6 KiB \(SWARMCOV_MEMORY_LIMIT\)$",
+        _all(_no_sweep, _memory_limit("1e6"), _write("bench.toml", "curve_step = 0.1\n" +
+             _BENCH.replace("[1.0]", "[100.0]").replace("seeds = 1", "seeds = 100")))),
 ]  # fmt: skip
 
 

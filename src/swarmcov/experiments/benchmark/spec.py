@@ -36,6 +36,7 @@ their files written by :meth:`Benchmark.write_worlds` before it runs.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -54,6 +55,8 @@ from .worlds import UNPLACED, RandomWorldSpec, draw, parse_random, world_config,
 __all__ = [
     "Benchmark",
     "BenchmarkSweep",
+    "MAX_CURVE_POINTS",
+    "MAX_MARKS",
     "ControllerEntry",
     "WorldEntry",
     "list_presets",
@@ -62,6 +65,13 @@ __all__ = [
 ]
 
 _TOP_KEYS = ("description", "seeds", "marks", "curve_step", "set", "worlds", "controllers")
+#: The most points of a run's cost curve (``0, curve_step, ...`` up to the last mark): each is a
+#: coverage cost computed when the results are read, and a row of ``curves.parquet``.
+MAX_CURVE_POINTS = 10_000
+#: The most time marks (each a column of the tables and a coverage cost a run).
+MAX_MARKS = 1_000
+#: Memory a point of a cost curve takes while the tables are made (a row of six columns).
+CURVE_BYTES_PER_POINT = 64
 _WORLD_KEYS = ("label", "scenario", "random", "seeds", "set")
 _PRESETS = "presets"
 
@@ -166,7 +176,21 @@ class Benchmark:
         """The same benchmark with seeds ``0..count-1``."""
         if isinstance(count, int) and not isinstance(count, bool) and count > 0:
             _check_runs(len(self.worlds), len(self.controllers), count, "--seeds")
-        return replace(self, seeds=_seeds(count, "--seeds"))
+        bench = replace(self, seeds=_seeds(count, "--seeds"))
+        bench._check_curves("--seeds")
+        return bench
+
+    def _check_curves(self, where: str) -> None:
+        """The cost curves of every run against the memory limit."""
+        from ...config.resources import check_memory
+
+        runs = len(self.worlds) * len(self.controllers) * len(self.seeds)
+        points = _curve_points(self.horizon, self.curve_step)
+        check_memory(
+            runs * points * CURVE_BYTES_PER_POINT,
+            f"{where}: cost curves of {points} points (curve_step {self.curve_step:g} s up to "
+            f"{self.horizon:g} s) for {runs} runs",
+        )
 
     def runs(self) -> list[RunSpec]:
         """World x controller x seed, in that order; params ``world`` and ``controller``.
@@ -325,9 +349,35 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
     )
 
 
+def _curve_points(horizon: float, step: float) -> int:
+    """The points of a cost curve ``0, step, ...`` up to ``horizon`` (as
+    :func:`~swarmcov.experiments.benchmark.analysis.curve_times` makes them)."""
+    k = math.floor(horizon / step + 1e-9)
+    return k + 1 + (k * step < horizon - 1e-9)
+
+
+def _check_curve_step(step: Any, horizon: float, source: str) -> float:
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
+        raise ConfigError(f"{source}: curve_step: must be a time > 0 (s), got {step!r}")
+    if not math.isfinite(step):
+        raise ConfigError(f"{source}: curve_step: must be a finite time > 0 (s), got {step!r}")
+    step = float(step)
+    points = _curve_points(horizon, step)
+    if points > MAX_CURVE_POINTS:
+        least = horizon / (MAX_CURVE_POINTS - 1)
+        raise ConfigError(
+            f"{source}: curve_step: {step:g} s up to the last mark ({horizon:g} s) gives cost "
+            f"curves of {points} points, more than {MAX_CURVE_POINTS}; set curve_step >= "
+            f"{least:.6g} s or lower the marks"
+        )
+    return step
+
+
 def _marks(value: Any, where: str) -> tuple[float, ...]:
     ok = isinstance(value, list) and len(value) > 0
     ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    if ok and len(value) > MAX_MARKS:
+        raise ConfigError(f"{where}: {len(value)} marks, more than {MAX_MARKS}")
     marks = tuple(float(v) for v in value) if ok else ()
     if not ok or any(not (m > 0 and m < float("inf")) for m in marks):
         raise ConfigError(f"{where}: must be a non-empty list of times > 0 (s), got {value!r}")
@@ -425,9 +475,8 @@ def parse_benchmark(
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}: description: must be a string, got {description!r}")
-    step = data.get("curve_step", 1.0)
-    if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
-        raise ConfigError(f"{source}: curve_step: must be a time > 0 (s), got {step!r}")
+    marks = _marks(data["marks"], f"{source}: marks")
+    step = _check_curve_step(data.get("curve_step", 1.0), max(marks), source)
     base = Path(base_dir) if base_dir is not None else None
     fixed = _overrides(data.get("set", {}), f"{source}: set", base)
     for key in ("worlds", "controllers"):
@@ -443,12 +492,13 @@ def parse_benchmark(
         worlds=tuple(worlds),
         controllers=tuple(controllers),
         seeds=_seeds(data["seeds"], f"{source}: seeds"),
-        marks=_marks(data["marks"], f"{source}: marks"),
-        curve_step=float(step),
+        marks=marks,
+        curve_step=step,
         description=description,
         source=source,
         fixed=fixed,
     )
+    bench._check_curves(f"{source}: curve_step")
     bench._runs()  # every world x controller must be a valid, distinct configuration
     return bench
 
