@@ -18,12 +18,15 @@ from typing import Any
 import pytest
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGPIPE)
-#: The environment variables that change what the project does (its own, the compilers' and
-#: the numeric libraries' thread and CPU settings, the temporary and home folders). Others are
-#: not watched: libraries set some when first imported (threadpoolctl: KMP_DUPLICATE_LIB_OK).
+#: The environment variables that change what the project does (its own, numba's and numpy's
+#: CPU settings, the interpreter's, the temporary and home folders, the locale). Others are not
+#: watched: libraries set some when first imported (threadpoolctl: KMP_DUPLICATE_LIB_OK), and
+#: Dask's nanny writes its workers' thread limits (OMP_NUM_THREADS, OPENBLAS_NUM_THREADS, ...)
+#: DASK_* and PYTHONHASHSEED into the parent's environment whenever it starts a worker, for the
+#: whole life of a cluster fixture; the mission sets its own BLAS threads (threadpoolctl).
 WATCHED_VARIABLES = (
-    "SWARMCOV", "NUMBA", "OMP", "OPENBLAS", "MKL", "NPY", "BLIS", "DASK", "PYTHON", "TMP", "TEMP",
-    "HOME", "PATH", "LANG", "LC_", "TZ",
+    "SWARMCOV", "NUMBA", "NPY", "PYTHONPATH", "PYTHONWARNINGS", "TMP", "TEMP", "HOME", "PATH",
+    "LANG", "LC_", "TZ",
 )  # fmt: skip
 
 
