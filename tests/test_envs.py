@@ -492,3 +492,100 @@ def test_imitation_example_prints_the_table():
     assert names == ["expert", "imitation", "random"]
     for line in lines[header + 1 : header + 4]:
         assert 0.0 < float(line.split()[1]) < 2.0
+
+
+# ---------------------------------------------------------------------------- SB3 options
+
+SB3_KW = {"action_range": "symmetric", "observation": "image", "obs_size": (36, 36)}
+
+
+def test_symmetric_actions_are_the_unit_actions_rescaled():
+    """The same goals as unit actions and as symmetric ones: the same episode; the expert's
+    action and the observed positions are 2 u - 1."""
+    unit = rollout(make(), seed=3)
+    sym_env = make(action_range="symmetric")
+    assert (sym_env.action_space.low == -1).all() and (sym_env.action_space.high == 1).all()
+    actions = [2 * i["expert_action"] - 1 for i in unit["infos"][:-1]]
+    sym = rollout(sym_env, actions=actions, seed=3)
+    # the same goals up to the float32 rounding of 2 u - 1 and back
+    np.testing.assert_allclose(sym["rewards"], unit["rewards"], rtol=0, atol=1e-6)
+    for a, b in zip(unit["obs"], sym["obs"], strict=True):
+        np.testing.assert_allclose(b["positions"], 2 * a["positions"] - 1, atol=1e-5)
+        np.testing.assert_allclose(b["mean"], a["mean"], atol=1e-4)
+        assert sym_env.observation_space.contains(b)
+    for a, b in zip(unit["infos"], sym["infos"], strict=True):
+        np.testing.assert_allclose(b["expert_action"], 2 * a["expert_action"] - 1, atol=1e-5)
+    sym_env.close()
+
+
+def test_image_observation_is_the_maps_quantised_channel_first():
+    maps_env, image_env = make(obs_size=(36, 36)), make(**SB3_KW)
+    space = image_env.observation_space
+    n = 8
+    assert space["maps"].shape == (2, 36, 36) and space["maps"].dtype == np.uint8
+    assert space["positions"].shape == (2 * n,)
+    a, _ = maps_env.reset(seed=1)
+    b, _ = image_env.reset(seed=1)
+    assert space.contains(b)
+    scale = image_env.unwrapped.mean_scale
+    assert scale == pytest.approx(float(image_env.unwrapped.mission.truth.max()))
+    expect_mean = np.rint(255 * np.clip(a["mean"] / np.float32(scale), 0, 1)).astype(np.uint8)
+    expect_var = np.rint(255 * np.clip(a["variance"], 0, 1)).astype(np.uint8)
+    np.testing.assert_array_equal(b["maps"][0], expect_mean)
+    np.testing.assert_array_equal(b["maps"][1], expect_var)
+    np.testing.assert_allclose(b["positions"], (2 * a["positions"] - 1).reshape(-1), atol=1e-6)
+    assert b["maps"][1].max() > 200 and b["maps"][1].min() < 50  # prior far, measured near
+    maps_env.close()
+    image_env.close()
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")
+def test_image_layout_passes_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    env = make(**SB3_KW)
+    check_env(env.unwrapped)
+    env.close()
+
+
+def test_sb3_option_errors():
+    with pytest.raises(swarmcov.ConfigError, match="action_range: must be one of unit, symmetric"):
+        CoverageEnv(action_range="[-1, 1]")
+    with pytest.raises(swarmcov.ConfigError, match="observation: must be one of maps, image"):
+        CoverageEnv(observation="flat")
+    for bad in (0, -1.0, float("nan"), True, "1"):
+        with pytest.raises(swarmcov.ConfigError, match="mean_scale: must be a finite number > 0"):
+            CoverageEnv(observation="image", mean_scale=bad)
+
+
+def test_stable_baselines3_check_env_gives_no_warning_and_ppo_runs():
+    """Runs where Stable-Baselines3 is installed (it is in no extra of the project)."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env
+
+    env = CoverageEnv(scenario="scenario1", overrides=FAST, **SB3_KW)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
+    model = PPO("MultiInputPolicy", env, n_steps=8, batch_size=8, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=8)
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+    env.close()
+
+
+def test_parallel_symmetric_action_range():
+    env = penv(action_range="symmetric")
+    obs, infos = env.reset(seed=0)
+    base = env.env
+    unit = to_unit(base.world, base.snapshot()[0])
+    for i, agent in enumerate(env.agents):
+        space = env.action_space(agent)
+        assert (space.low == -1).all() and (space.high == 1).all()
+        assert env.observation_space(agent).contains(obs[agent])
+        np.testing.assert_allclose(obs[agent]["position"], 2 * unit[i] - 1, atol=1e-6)
+        assert space.contains(infos[agent]["expert_action"])
+    env.step({a: infos[a]["expert_action"] for a in env.agents})
+    env.close()

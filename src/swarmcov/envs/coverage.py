@@ -31,10 +31,20 @@ from ..scenarios import load_scenario
 from ..seeds import check_seed
 from .features import Downsampler, from_unit, to_unit
 
-__all__ = ["REWARDS", "CoverageEnv", "build_config"]
+__all__ = ["ACTION_RANGES", "OBSERVATIONS", "REWARDS", "CoverageEnv", "build_config"]
 
 REWARDS = {"true": "cost_true", "estimated": "cost_estimated"}
 """The reward options and the metrics column each one reads."""
+
+ACTION_RANGES = {"unit": 0.0, "symmetric": -1.0}
+"""The action range options and the lower bound of each (the upper is 1): ``"unit"``, the
+normalised coordinates ``[0, 1]``; ``"symmetric"``, ``[-1, 1]`` (``2 u - 1``), as
+Stable-Baselines3 asks for."""
+
+OBSERVATIONS = ("maps", "image")
+"""The observation layouts: ``"maps"``, the positions ``(n, 2)`` and the two maps ``(my, mx)``
+float32; ``"image"``, a channel-first ``uint8`` image ``(2, my, mx)`` of the two maps and the
+positions as a flat vector ``(2 n,)``, as Stable-Baselines3 takes them."""
 
 SEED_BOUND = 2**31 - 1
 
@@ -89,6 +99,14 @@ class CoverageEnv(gym.Env):
       field, ``"estimated"``: on the clipped posterior mean);
     - ``info["expert_action"] (n, 2)``: the goals of the scenario's controller for the same
       decision (``expert=False`` skips it).
+
+    ``action_range="symmetric"`` makes the action (and the observed positions, and the
+    expert's action) ``2 u - 1`` in ``[-1, 1]``; ``observation="image"`` gives
+    ``Dict(maps (2, my, mx) uint8, positions (2 n,))``: the clipped posterior mean over
+    ``mean_scale`` (default: the true field's maximum on the grid, a constant of the scenario)
+    and the variance (prior 1), each clipped to ``[0, 1]`` and rounded to ``0 .. 255``. With
+    both and ``obs_size`` at least ``(36, 36)`` (the smallest image of SB3's ``CnnPolicy``),
+    Stable-Baselines3's ``check_env`` gives no warning.
     """
 
     metadata = {"render_modes": []}
@@ -102,11 +120,29 @@ class CoverageEnv(gym.Env):
         reward: str = "true",
         expert: bool = True,
         render_mode: str | None = None,
+        action_range: str = "unit",
+        observation: str = "maps",
+        mean_scale: float | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode: this environment does not render, got {render_mode!r}")
         if reward not in REWARDS:
             raise ConfigError(f"reward: must be one of {', '.join(REWARDS)}, got {reward!r}")
+        if not isinstance(action_range, str) or action_range not in ACTION_RANGES:
+            raise ConfigError(
+                f"action_range: must be one of {', '.join(ACTION_RANGES)}, got {action_range!r}"
+            )
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ConfigError(
+                f"observation: must be one of {', '.join(OBSERVATIONS)}, got {observation!r}"
+            )
+        if mean_scale is not None and not (
+            isinstance(mean_scale, (int, float))
+            and not isinstance(mean_scale, bool)
+            and np.isfinite(mean_scale)
+            and mean_scale > 0
+        ):
+            raise ConfigError(f"mean_scale: must be a finite number > 0, got {mean_scale!r}")
         config = build_config(scenario, overrides, set)
         # the mission's (its controller is not asked: the actions are its decisions) and the
         # expert's configuration
@@ -124,14 +160,29 @@ class CoverageEnv(gym.Env):
         self.expert = bool(expert)
         self.render_mode = render_mode
         n = self.n_robots
-        self.action_space = spaces.Box(0.0, 1.0, shape=(n, 2), dtype=np.float32)
-        self.observation_space = spaces.Dict(
-            {
-                "positions": spaces.Box(0.0, 1.0, shape=(n, 2), dtype=np.float32),
-                "mean": spaces.Box(-np.inf, np.inf, shape=self.obs_size, dtype=np.float32),
-                "variance": spaces.Box(0.0, np.inf, shape=self.obs_size, dtype=np.float32),
-            }
-        )
+        self.action_range, self.observation = action_range, observation
+        lo = ACTION_RANGES[action_range]
+        self.action_space = spaces.Box(lo, 1.0, shape=(n, 2), dtype=np.float32)
+        if observation == "maps":
+            self.observation_space = spaces.Dict(
+                {
+                    "positions": spaces.Box(lo, 1.0, shape=(n, 2), dtype=np.float32),
+                    "mean": spaces.Box(-np.inf, np.inf, shape=self.obs_size, dtype=np.float32),
+                    "variance": spaces.Box(0.0, np.inf, shape=self.obs_size, dtype=np.float32),
+                }
+            )
+        else:
+            self.observation_space = spaces.Dict(
+                {
+                    "maps": spaces.Box(0, 255, shape=(2, *self.obs_size), dtype=np.uint8),
+                    "positions": spaces.Box(lo, 1.0, shape=(2 * n,), dtype=np.float32),
+                }
+            )
+            if mean_scale is None:  # the field's peak: field factories take no seed
+                entry = registry.get("field", config.field.kind, key="field.kind")
+                peak = float(np.max(entry.factory(config, self.world)(self.world.centres)))
+                mean_scale = peak if np.isfinite(peak) and peak > 0 else 1.0
+        self.mean_scale = None if mean_scale is None else float(mean_scale)
         self.mission: Mission | None = None
         self._observation: Observation | None = None  # the decision point, None once over
 
@@ -181,7 +232,7 @@ class CoverageEnv(gym.Env):
         # an error from here on ends the episode (the mission is all or nothing, the episode
         # between its halves is not)
         self._observation = None
-        row = mission.act(from_unit(self.world, a))
+        row = mission.act(from_unit(self.world, self._unit(a)))
         o = None
         if not mission.done:  # the next decision point
             o = mission.observe()
@@ -210,7 +261,7 @@ class CoverageEnv(gym.Env):
         if o is not None:
             info = self._with_expert(info, o)
         elif self.expert:  # no decision is left: staying put keeps the info keys uniform
-            info["expert_action"] = obs["positions"].copy()
+            info["expert_action"] = self._action(to_unit(self.world, mission.state.positions))
             info["expert_explore"] = np.zeros(self.n_robots, dtype=bool)
         return obs, float(reward), bool(terminated), bool(truncated), info
 
@@ -234,12 +285,29 @@ class CoverageEnv(gym.Env):
         src = self.mission.state if o is None else o
         return np.array(src.positions), np.array(src.mean), np.array(src.variance)
 
+    def _action(self, unit: np.ndarray) -> np.ndarray:
+        """Normalised coordinates in ``[0, 1]`` to the action range (float32)."""
+        if self.action_range == "unit":
+            return unit
+        return (2 * unit.astype(np.float32) - 1).astype(np.float32)
+
+    def _unit(self, action: np.ndarray) -> np.ndarray:
+        """An action (float64) to normalised coordinates."""
+        return action if self.action_range == "unit" else (action + 1) / 2
+
     def _observe(self, positions, mean, variance) -> dict[str, np.ndarray]:
-        return {
-            "positions": to_unit(self.world, positions),
-            "mean": self._downsample(mean),
-            "variance": np.maximum(self._downsample(variance), np.float32(0.0)),
-        }
+        pos = self._action(to_unit(self.world, positions))
+        mean = self._downsample(mean)
+        variance = np.maximum(self._downsample(variance), np.float32(0.0))
+        if self.observation == "maps":
+            return {"positions": pos, "mean": mean, "variance": variance}
+        assert self.mean_scale is not None  # set with the image layout
+
+        def level(x: np.ndarray) -> np.ndarray:
+            return np.rint(255 * np.clip(x, 0.0, 1.0)).astype(np.uint8)
+
+        maps = np.stack([level(mean / np.float32(self.mean_scale)), level(variance)])
+        return {"maps": maps, "positions": pos.reshape(-1)}
 
     def _ended_early(self, mission: Mission, row: dict[str, Any]) -> bool:
         """Whether the variance threshold or the strategy (not the iteration count or the time
@@ -272,6 +340,6 @@ class CoverageEnv(gym.Env):
     def _with_expert(self, info: dict[str, Any], observation: Observation) -> dict[str, Any]:
         if self.expert:
             goals, explore = self.expert_goals(observation)
-            info["expert_action"] = to_unit(self.world, goals)
+            info["expert_action"] = self._action(to_unit(self.world, goals))
             info["expert_explore"] = explore
         return info

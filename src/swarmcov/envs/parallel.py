@@ -20,7 +20,7 @@ from ..config import Config
 from ..config.resources import check_memory
 from ..errors import ConfigError
 from ..mission.blas import one_blas_thread
-from .coverage import CoverageEnv
+from .coverage import ACTION_RANGES, CoverageEnv
 from .features import local_windows, nearest_neighbors, to_unit
 
 __all__ = ["CoverageParallelEnv"]
@@ -30,7 +30,9 @@ class CoverageParallelEnv(ParallelEnv):
     """Keywords: ``scenario``, ``overrides``, ``set``, ``reward`` and ``expert`` as for
     :class:`CoverageEnv`; ``comm_range`` (domain units, default 0.3): how far an agent sees
     other robots; ``neighbors`` (default 4): how many of them (the nearest, padded);
-    ``window`` (cells, default 7): the side of the local posterior windows."""
+    ``window`` (cells, default 7): the side of the local posterior windows; ``action_range``
+    (``"unit"`` or ``"symmetric"``) as for :class:`CoverageEnv`: each agent's action, its
+    ``position`` and its expert action in ``[0, 1]`` or ``[-1, 1]``."""
 
     metadata = {"name": "swarmcov_coverage_v0", "render_modes": []}
 
@@ -45,6 +47,7 @@ class CoverageParallelEnv(ParallelEnv):
         reward: str = "true",
         expert: bool = True,
         render_mode: str | None = None,
+        action_range: str = "unit",
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode: this environment does not render, got {render_mode!r}")
@@ -55,7 +58,13 @@ class CoverageParallelEnv(ParallelEnv):
         if not (isinstance(neighbors, int) and neighbors >= 1):
             raise ConfigError(f"neighbors: must be an integer >= 1, got {neighbors!r}")
         self.env = CoverageEnv(
-            scenario, overrides, set, obs_size=(1, 1), reward=reward, expert=expert
+            scenario,
+            overrides,
+            set,
+            obs_size=(1, 1),
+            reward=reward,
+            expert=expert,
+            action_range=action_range,
         )
         self.world = self.env.world
         ny, nx = self.world.shape
@@ -73,9 +82,10 @@ class CoverageParallelEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(self.env.n_robots)]
         self.agents: list[str] = []
         w, k = window, neighbors
+        lo = ACTION_RANGES[action_range]
         obs_space = spaces.Dict(
             {
-                "position": spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32),
+                "position": spaces.Box(lo, 1.0, shape=(2,), dtype=np.float32),
                 "neighbors": spaces.Box(-1.0, 1.0, shape=(k, 2), dtype=np.float32),
                 "neighbor_mask": spaces.MultiBinary(k),
                 "mean": spaces.Box(-np.inf, np.inf, shape=(w, w), dtype=np.float32),
@@ -84,7 +94,7 @@ class CoverageParallelEnv(ParallelEnv):
         )
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {
-            a: spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32) for a in self.possible_agents
+            a: spaces.Box(lo, 1.0, shape=(2,), dtype=np.float32) for a in self.possible_agents
         }
 
     def observation_space(self, agent: str) -> spaces.Space:
@@ -151,6 +161,7 @@ class CoverageParallelEnv(ParallelEnv):
     def _observe(self) -> dict[str, dict[str, np.ndarray]]:
         positions, mean, variance = self.env.snapshot()
         unit = to_unit(self.world, positions)
+        position = self.env._action(unit)  # in the action range
         index, mask = nearest_neighbors(positions, self.comm_range, self.k)
         offsets = np.where(mask[..., None] > 0, unit[np.maximum(index, 0)] - unit[:, None, :], 0)
         offsets = offsets.astype(np.float32)
@@ -160,7 +171,7 @@ class CoverageParallelEnv(ParallelEnv):
         )
         return {
             a: {
-                "position": unit[i].copy(),
+                "position": position[i].copy(),
                 "neighbors": offsets[i].copy(),
                 "neighbor_mask": mask[i].copy(),
                 "mean": means[i].copy(),
