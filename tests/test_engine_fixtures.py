@@ -218,13 +218,14 @@ def test_run_agrees_with_every_fixture_set(case: str) -> None:
     the goals, the routes and every position until the first iteration's moves end; the true
     field) within a relative tolerance of ``RTOL = 1e-9`` (absolute ``1e-12``).
 
-    Why the first iteration and why ``1e-9``: across the recorded sets and this machine under
-    forced configurations (other BLAS kernels, numpy without its AVX-512 or AVX2 paths, numba
-    compiling for a generic CPU) the first iteration agrees to a few times ``1e-14`` relative
-    (rounding in a different order, amplified by the GP's solves). Later iterations agree as
+    Why the first iteration and why ``1e-9``: across the recorded sets and an AMD EPYC (Zen 5)
+    under forced configurations (OpenBLAS's Prescott, Sandybridge or SkylakeX kernels, numpy
+    without its AVX-512 or AVX2 paths, numba compiling for a generic CPU) the first iteration
+    agrees to ``4e-13`` relative at most, ``2e-14`` mostly (rounding in a different order,
+    amplified by the GP's solves). Later iterations agree as
     closely in most cases, but not in all: in ``scenario2_16`` a robot's arrival moves by one
     step during the second iteration and from there the runs part by up to ``1e-1`` (a robot
-    goes round the other side of a neighbour). ``1e-9`` leaves five orders of magnitude above
+    goes round the other side of a neighbour). ``1e-9`` leaves three orders of magnitude above
     the rounding and still fails on any change of the method: a changed kernel, seed, decision
     rule or planner moves these numbers by far more than ``1e-9``."""
     config, files = _former_run(case)
