@@ -986,6 +986,11 @@ def _memory_limit(nbytes: str) -> Callable[[Ctx], None]:
     return lambda ctx: ctx.monkeypatch.setenv("SWARMCOV_MEMORY_LIMIT", nbytes)
 
 
+def _fifo(name: str) -> Callable[[Ctx], None]:
+    """A named pipe at {tmp}/NAME: reading it would block until a writer comes, forever."""
+    return lambda ctx: os.mkfifo(ctx.tmp / name)
+
+
 _SWEEP_AT = ("sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out", "--no-snapshot", "--quiet")
 _NO_ANSWER = r"^swarmcov: error: --scheduler: no Dask scheduler answered at tcp://127\.0\.0\.1:\d+ "
 _NOT_ADDRESS = r" is not a scheduler address; give tcp://HOST:PORT \(or tls://, ws://, wss://, or "
@@ -1145,6 +1150,42 @@ ROWS += [
         r"of 976\.6 KiB \(SWARMCOV_MEMORY_LIMIT\)$",
         _all(_no_sweep, _memory_limit("1e6"), _write("bench.toml", "curve_step = 0.1\n" +
              _BENCH.replace("[1.0]", "[100.0]").replace("seeds = 1", "seeds = 100")))),
+    # 12. special files refused, as run, navigate and benchmark refuse them, by every reader
+    Row("sweep-dev-zero", "r3.12", ("sweep", "/dev/zero", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: /dev/zero: is a character device, not a sweep file; give a regular "
+        r"file$", max_seconds=20),
+    Row("sweep-fifo", "r3.12", ("sweep", "{tmp}/fifo", "--out", "{tmp}/out", "--quiet"), 2,
+        r"^swarmcov: error: \S+/fifo: is a named pipe \(FIFO\), not a sweep file; give a "
+        r"regular file$", _fifo("fifo"), max_seconds=20),
+    Row("sweep-scenario-fifo", "r3.12", ("sweep", "{tmp}/sweep.toml", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: \S+sweep\.toml: scenario: \S+/s\.toml: is a named pipe \(FIFO\), not "
+        r"a scenario file; give a regular file$",
+        _all(_fifo("s.toml"), _write("sweep.toml", 'scenario = "s.toml"\nseeds = 1\n')),
+        max_seconds=20),
+    Row("world-export-fifo", "r3.12", ("world", "export", "{tmp}/w.toml", "--out", "{tmp}/out"),
+        2, r"^swarmcov: error: scenario: \S+/w\.toml: is a named pipe \(FIFO\), not a "
+        r"scenario file; give a regular file$", _fifo("w.toml"), max_seconds=20),
+    Row("run-map-image-fifo", "r3.12",
+        ("run", "--set", "world.map={tmp}/floor.yaml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: world\.map: \S+floor\.yaml: \S+/map\.pgm: is a named pipe "
+        r"\(FIFO\), not a map image; give a regular file$",
+        _all(_no_mission, _fifo("map.pgm"),
+             _write("floor.yaml", "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n")),
+        max_seconds=20),
+    Row("run-map-dev-zero", "r3.12",
+        ("run", "--set", "world.map=/dev/zero", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: world\.map: /dev/zero: is a character device, not a map file; give "
+        r"a regular file$", _no_mission, max_seconds=20),
+    Row("run-raster-fifo", "r3.12", ("run", "{tmp}/r.toml", "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: field\.file: \S+/big\.png: is a named pipe \(FIFO\), not a raster "
+        r"file; give a regular file$",
+        _all(_fifo("big.png"), _write("r.toml", 'name = "r"\n[field]\nkind = "raster"\n'
+                                      'file = "big.png"\n')), max_seconds=20),
+    Row("run-positions-file-fifo", "r3.12",
+        ("run", "--set", "robots.start=file", "--set", "robots.positions_file={tmp}/p.pos",
+         "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: robots\.positions_file: \S+/p\.pos: is a named pipe \(FIFO\), not "
+        r"a positions file; give a regular file$", _fifo("p.pos"), max_seconds=20),
 ]  # fmt: skip
 
 

@@ -27,7 +27,15 @@ from .schema import (
     SensingConfig,
     WorldConfig,
 )
-from .toml import apply_overrides, parse_toml, parse_value, read_scenario, read_text, read_toml
+from .toml import (
+    apply_overrides,
+    check_regular_file,
+    parse_toml,
+    parse_value,
+    read_scenario,
+    read_text,
+    read_toml,
+)
 
 __all__ = [
     "Config",
@@ -52,6 +60,7 @@ __all__ = [
     "read_scenario",
     "read_toml",
     "read_text",
+    "check_regular_file",
     "parse_value",
     "apply_overrides",
     "estimate_memory",

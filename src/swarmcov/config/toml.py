@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -19,16 +20,45 @@ __all__ = [
     "resolve_path_value",
     "resolve_paths",
     "read_text",
+    "check_regular_file",
     "load_toml",
     "parse_value",
     "apply_overrides",
 ]
 
 
-def read_text(path: str | Path, what: str = "file") -> str:
-    """The UTF-8 text of ``path``; a missing, unreadable, binary or non-UTF-8 file (UTF-16, ...)
-    or a directory raises a one-line ConfigError naming ``what`` (e.g. ``"scenario file"``)."""
+_SPECIAL = (
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def check_regular_file(path: str | Path, what: str = "file", where: str = "") -> Path:
+    """``path``, unless it names something that is neither a regular file nor a directory (a
+    FIFO, which would block the read forever, ``/dev/zero``, which never ends, a device or a
+    socket): then a one-line ConfigError ``[WHERE: ]PATH: is a named pipe (FIFO), not a
+    WHAT; give a regular file``. A missing path or a directory passes (the caller says what
+    it needs); a symbolic link is judged by its target. Stat never blocks, so it is safe on
+    a FIFO."""
     p = Path(path)
+    try:
+        mode = os.stat(p).st_mode
+    except (OSError, ValueError):
+        return p
+    for test, kind in _SPECIAL:
+        if test(mode):
+            prefix = f"{where}: " if where else ""
+            raise ConfigError(f"{prefix}{p}: is {kind}, not a {what}; give a regular file")
+    return p
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """The UTF-8 text of ``path``; a missing, unreadable, binary or non-UTF-8 file (UTF-16, ...),
+    a directory or a special file (:func:`check_regular_file`) raises a one-line ConfigError
+    naming ``what`` (e.g. ``"scenario file"``)."""
+    p = check_regular_file(path, what)
     if p.is_dir():
         raise ConfigError(f"{p}: is a directory, not a {what}")
     try:

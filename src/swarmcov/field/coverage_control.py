@@ -159,11 +159,11 @@ def parse_environment(text: str, source: str = "<string>") -> Environment:
 
 def read_environment(path: str | Path, key: str = "field.file") -> Environment:
     """Read a CoverageControl environment file; errors name ``key`` and the file."""
-    p = Path(path)
+    from ..config import check_regular_file, read_text
+
+    p = check_regular_file(path, "CoverageControl environment file", key)
     if not p.is_file():
         raise ConfigError(f"{key}: file {p} does not exist")
-    from ..config import read_text
-
     return parse_environment(read_text(p, "CoverageControl environment file"), source=str(p))
 
 
@@ -215,11 +215,11 @@ def parse_positions(text: str, source: str = "<string>") -> np.ndarray:
 
 def read_positions(path: str | Path, key: str = "robots.positions_file") -> np.ndarray:
     """Read a positions file (``.pos`` or CSV) into ``(n, 2)``; errors name ``key``."""
-    p = Path(path)
+    from ..config import check_regular_file, read_text
+
+    p = check_regular_file(path, "positions file", key)
     if not p.is_file():
         raise ConfigError(f"{key}: file {p} does not exist")
-    from ..config import read_text
-
     return parse_positions(read_text(p, "positions file"), source=str(p))
 
 

@@ -93,6 +93,9 @@ def read_raster(path: str | Path, key: str = "field.file") -> np.ndarray:
     suffix = p.suffix.lower()
     if suffix not in RASTER_SUFFIXES:
         raise ConfigError(f"{key}: must end in {', '.join(RASTER_SUFFIXES)}, got {str(p)!r}")
+    from ..config import check_regular_file
+
+    check_regular_file(p, "raster file", key)
     if not p.is_file():
         raise ConfigError(f"{key}: file {p} does not exist")
     if suffix == ".png":

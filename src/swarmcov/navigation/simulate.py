@@ -47,7 +47,7 @@ from scipy.spatial import cKDTree
 
 from .. import __version__
 from ..config.resources import check_navigation
-from ..config.toml import load_toml, read_text
+from ..config.toml import check_regular_file, load_toml, read_text
 from ..errors import ConfigError
 from ..io import atomic_output_dir, write_json
 from ..world.shapes import ObstacleSet, shapes_geometry
@@ -272,7 +272,7 @@ def load_navigation(name_or_path: str | Path, robots: int | None = None) -> Navi
     key = str(name_or_path)
     if key in PRESETS:
         return PRESETS[key]() if robots is None else PRESETS[key](robots=robots)
-    path = Path(key)
+    path = check_regular_file(key, "navigation file", "navigation")
     if path.is_dir():
         raise ConfigError(f"navigation: {key} is a directory, not a navigation file")
     if not path.is_file():

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..config import Config, read_scenario
-from ..config.toml import load_toml, resolve_paths
+from ..config.toml import check_regular_file, load_toml, resolve_paths
 from ..errors import ConfigError
 
 __all__ = ["list_scenarios", "load_scenario", "scenario_descriptions", "scenario_seed"]
@@ -62,7 +62,7 @@ def _load(name_or_path: str | Path) -> tuple[Config, int | None]:
         data = load_toml(presets[key], f"preset {key}")
         folder = Path(str(resources.files(__package__)))
         return Config.from_dict(resolve_paths(data, folder)), None
-    path = Path(key)
+    path = check_regular_file(key, "scenario file", "scenario")
     if path.is_dir():
         raise ConfigError(f"scenario: {key} is a directory, not a scenario file")
     if path.is_file() or key.endswith(".toml") or "/" in key:

@@ -51,6 +51,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from ..config.toml import check_regular_file
 from ..errors import ConfigError
 
 __all__ = ["CELL_RANGE", "MIN_CELL_SPACINGS", "OccupancyMap", "read_map", "write_map"]
@@ -231,6 +232,7 @@ def _pixels(path: Path, where: str) -> np.ndarray:
 
     from ..config.resources import open_image
 
+    check_regular_file(path, "map image", where)  # a FIFO would block Pillow's read forever
     try:
         with open_image(path, where) as img:  # its size checked against the memory limit first
             img.load()
@@ -324,6 +326,7 @@ def read_map(path: str | os.PathLike[str]) -> OccupancyMap:
     one-line :class:`ConfigError` naming ``world.map`` and the file for a missing or bad file.
     Maps are cached by path and the files' modification times and sizes."""
     p = Path(os.path.abspath(Path(path).expanduser()))
+    check_regular_file(p, "map file", "world.map")
     if not p.is_file():
         raise ConfigError(f"world.map: {p}: the map file does not exist")
     image_stamp = (-1, -1)

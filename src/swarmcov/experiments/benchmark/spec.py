@@ -516,7 +516,9 @@ def load_benchmark(name_or_path: str | Path) -> Benchmark:
     if key in list_presets():
         text = (resources.files(__package__) / _PRESETS / f"{key}.toml").read_text("utf-8")
         return parse_benchmark(text, source=f"preset {key}")
-    path = Path(key)
+    from ...config import check_regular_file
+
+    path = check_regular_file(key, "benchmark file", "benchmark")
     if not path.is_file():
         raise ConfigError(
             f"benchmark: {key} is neither a preset ({', '.join(list_presets())}) nor a file"

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ...config import SHORT_KEYS, Config, check_resources, read_text
+from ...config import SHORT_KEYS, Config, check_regular_file, check_resources, read_text
 from ...config import canonical_key as config_canonical_key
 from ...config.schema import SECTIONS, check_section_key
 from ...config.toml import resolve_key_paths
@@ -244,6 +244,7 @@ def _resolve_scenario(name: Any, base_dir: Path | None, where: str) -> Config:
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
+    check_regular_file(path, "scenario file", where)
     if path.is_dir():
         raise ConfigError(f"{where}: {path} is a directory, not a scenario file")
     if path.is_file() or name.endswith(".toml") or "/" in name:
