@@ -28,6 +28,7 @@ __all__ = [
     "Recorder",
     "STALL_FRACTION",
     "STALL_WINDOW",
+    "TURN_DISTANCES",
     "min_pair_distance",
     "nearest_distances",
     "normalized_cost",
@@ -40,6 +41,8 @@ TIMED_STAGES = ("estimation", "partition", "planning", "navigation")
 STALL_WINDOW = 20
 #: ... as a net displacement below this fraction of ``v_max * dt`` per step, ...
 STALL_FRACTION = 0.02
+#: ... never more than this many such displacements away in between (a turn is not a stall), ...
+TURN_DISTANCES = 5.0
 #: ... of a robot not at its goal whose nearest other robot's centre is farther than this many
 #: radii (nobody near it: nothing but obstacles and the boundary can be holding it back), or of
 #: any robot not at its goal in a deadlock: every robot as still (those at their goal too) and
@@ -297,10 +300,10 @@ class Recorder:
         """The clearances and stalled robots of the steps recorded since the last flush, in
         their order: the stalled ones are not at their goal, moved less than
         :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last :data:`STALL_WINDOW`
-        steps of the iteration, and have nobody within :data:`ISOLATION_RADII` radii or are in a
-        deadlock (every robot as still and two or more short of their goals; one who waits
-        while another moves, or alone among parked robots, is not stalled). The least obstacle
-        clearance of each of these
+        steps of the iteration (never :data:`TURN_DISTANCES` times that far away in between),
+        and have nobody within :data:`ISOLATION_RADII` radii or are in a deadlock (every robot
+        as still and two or more short of their goals; one who waits while another moves, or
+        alone among parked robots, is not stalled). The least obstacle clearance of each of these
         steps comes from one call and their robot distances from one pass over all pairs (per
         step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
         than in search); each value is the one a query of its step alone gives."""
@@ -322,6 +325,14 @@ class Recorder:
             moved = seq[judged] - seq[judged - STALL_WINDOW]
             to_goal = steps[k] - goals[k]
             still = _length(moved) < self.stall_distance
+            # ... and never went farther than TURN_DISTANCES of it in the window (one that went
+            # away and came back, a U-turn of its route or round another robot, is not still;
+            # one hovering by its goal is)
+            a, i = np.nonzero(still)
+            if len(a):
+                rows = (judged[a] - STALL_WINDOW)[:, None] + np.arange(1, STALL_WINDOW)[None, :]
+                away = seq[rows, i[:, None]] - seq[judged[a] - STALL_WINDOW, i][:, None, :]
+                still[a, i] = _length(away).max(axis=1) < TURN_DISTANCES * self.stall_distance
             short = _length(to_goal) >= self._arrival
             alone = near[k] > ISOLATION_RADII * self.radius
             # a deadlock: nobody moves anywhere and two or more wait (for each other)
