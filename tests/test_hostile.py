@@ -102,6 +102,7 @@ def _no_mission(ctx: Ctx) -> None:
         raise AssertionError("the work started before the output directory was checked")
 
     ctx.monkeypatch.setattr(swarmcov.mission, "run", ran)
+    ctx.monkeypatch.setattr(swarmcov.mission, "Mission", ran)
     ctx.monkeypatch.setattr(swarmcov.navigation, "simulate", ran)
 
 
@@ -1501,6 +1502,289 @@ ROWS += [
         r"^swarmcov: error: \S+bench\.toml: worlds: labels 'a/b-s0' and 'a_b-s0' give the same "
         r"file name 'a_b-s0' \(",
         _all(_bench_labels(_RANDOM_WORLD, "a/b", "a_b"), _no_sweep)),
+]  # fmt: skip
+
+
+# ---------------------------------------------- issue 22: items 17, 19 and 20 (magnitudes, stalls)
+def _scenario1_at(s: float, t: float) -> str:
+    """Scenario 1 with every length times ``s`` and every position plus ``t``, as TOML."""
+    base = swarmcov.load_scenario("scenario1")
+    w, f, r, nc = base.world, base.field, base.robots, base.navigation
+    return base.replace_keys(
+        {
+            "world.domain": [t + s * x for x in w.domain],
+            "world.spacing": s * w.spacing,
+            "world.obstacles": [[t + s * x, t + s * y, s * ro] for x, y, ro in w.obstacles],
+            "field.bumps": [[t + s * x, t + s * y, m] for x, y, m in f.bumps],
+            "field.scale": s * s * f.scale,
+            "estimation.scale": s * s * base.estimation.scale,
+            "robots.radius": s * r.radius,
+            "robots.clearance": s * r.clearance,
+            "robots.center": [t + s * 0.5, t + s * 0.5],
+            "navigation.v_max": s * nc.v_max,
+            "navigation.delta": s * nc.delta,
+            "navigation.w": s * nc.w,
+        }
+    ).to_toml()
+
+
+def _far_run_moved(ctx: Ctx) -> None:
+    """The far world ran as near the origin would: no collision, clearances >= 0, and the
+    robots went toward their goals (frozen, they moved 0.03 in 50 s)."""
+    import numpy as np
+
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    assert summary["collisions"] == 0
+    assert summary["min_robot_clearance"] >= 0 and summary["min_obstacle_clearance"] >= 0
+    with np.load(ctx.tmp / "out" / "trajectory.npz") as t:
+        p = t["positions"]
+    assert np.linalg.norm(p[-1] - p[0], axis=1).max() > 0.25
+    assert summary["final_cost_normalized"] < 0.5
+
+
+def _frozen_navigator(ctx: Ctx) -> None:
+    """A navigator ``frozen`` whose robots never move (a freeze as the far world's was)."""
+    import numpy as np
+
+    class Frozen:
+        def step(self, positions: Any, velocities: Any, preferred: Any) -> Any:
+            return np.zeros_like(np.asarray(positions, dtype=float))
+
+    swarmcov.register("navigator", "frozen", lambda config, world: Frozen())
+    ctx.cleanups.append(lambda: swarmcov.registry.unregister("navigator", "frozen"))
+
+
+def _freeze_counted(ctx: Ctx) -> None:
+    """Every robot short of its goal (two or more: a deadlock) counts from the 20th of the 40
+    steps on, although none is alone."""
+    import numpy as np
+
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    with np.load(ctx.tmp / "out" / "trajectory.npz") as t:
+        short = np.linalg.norm(t["positions"][-1] - t["goals"][0], axis=1) >= 0.01
+    assert short.sum() >= 2
+    assert summary["stalled_steps"] == int(short.sum()) * (40 - 20 + 1), summary["stalled_steps"]
+
+
+class _DoorPlanner:
+    """A* routes, but each iteration's first plan is the bare goal: a robot that passed its
+    door waypoint (its goal was in sight) and was pushed back behind the wall."""
+
+    def __init__(self, planner: Any) -> None:
+        self._planner, self._first = planner, True
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._planner, name)
+
+    def plan_many(self, starts: Any, goals: Any) -> Any:
+        import numpy as np
+
+        if self._first:
+            self._first = False
+            return [np.asarray(g, dtype=float).reshape(1, 2) for g in goals]
+        return self._planner.plan_many(starts, goals)
+
+
+class _GoalAbove:
+    def decide(self, observation: Any, rng: Any) -> Any:
+        import numpy as np
+
+        from swarmcov.controllers import Decision
+
+        n = observation.n
+        return Decision(goals=np.tile([1.0, 3.0], (n, 1)), explore=np.zeros(n, dtype=bool))
+
+
+_DOOR_WORLD = """name = "door"
+[world]
+domain = [0.0, 4.0, 0.0, 4.0]
+spacing = 0.1
+rectangles = [[0.0, 1.9, 3.0, 2.1]]
+[field]
+bumps = [[1.0, 3.0, 10.0]]
+scale = 0.5
+[robots]
+count = 1
+radius = 0.1
+clearance = 0.05
+start = "positions"
+positions = [[1.0, 1.0]]
+[navigation]
+v_max = 0.5
+timeout = 30.0
+[planning]
+method = "passed-door"
+[controller]
+name = "goal-above"
+[mission]
+iterations = 1
+"""
+
+
+def _door_world(ctx: Ctx) -> None:
+    """A wall with a door at x = 3 .. 4; the robot below it, its goal above, its route the
+    bare goal (the door waypoint passed)."""
+    from swarmcov.builtins import _astar
+
+    swarmcov.register("planner", "passed-door", lambda c, w: _DoorPlanner(_astar(c, w)))
+    swarmcov.register("controller", "goal-above", lambda c, w, p: _GoalAbove())
+    ctx.cleanups.append(lambda: swarmcov.registry.unregister("planner", "passed-door"))
+    ctx.cleanups.append(lambda: swarmcov.registry.unregister("controller", "goal-above"))
+    _write("door.toml", _DOOR_WORLD)(ctx)
+
+
+def _arrived_without_stall(ctx: Ctx) -> None:
+    import numpy as np
+
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    assert summary["stalled_steps"] == 0 and summary["collisions"] == 0
+    with np.load(ctx.tmp / "out" / "trajectory.npz") as t:
+        end = t["positions"][-1, 0]
+    assert np.linalg.norm(end - [1.0, 3.0]) < 0.01
+
+
+def _empty_markers(ctx: Ctx) -> None:
+    """Temporary directories whose marker is empty (killed while writing it): one older than
+    the machine's boot, one older than an hour, one just made (a writer at work: kept)."""
+    with open("/proc/stat", encoding="ascii") as fh:
+        boot = next(float(line.split()[1]) for line in fh if line.startswith("btime "))
+    for name, when in (
+        (".out.tmp-before-boot", boot - 60),
+        (".out.tmp-hour-old", time.time() - 3700),
+        (".out.tmp-keep-fresh", None),
+    ):
+        d = ctx.tmp / name
+        d.mkdir()
+        (d / "posterior.npz").write_bytes(b"half of it")
+        (d / swarmcov.io.OWNER_FILE).write_bytes(b"")
+        if when is not None:
+            os.utime(d / swarmcov.io.OWNER_FILE, (when, when))
+
+
+def _only_fresh_marker_left(ctx: Ctx) -> None:
+    left = sorted(p.name for p in ctx.tmp.iterdir() if ".tmp-" in p.name)
+    assert left == [".out.tmp-keep-fresh"]
+
+
+def _a_run(ctx: Ctx) -> None:
+    """A finished two-iteration run in {tmp}/run."""
+    config = swarmcov.load_scenario("scenario1").replace_keys(
+        {"mission.iterations": 2, "navigation.timeout": 0.5}
+    )
+    swarmcov.run(config, seed=0).save(ctx.tmp / "run")
+
+
+def _figure_disk_full(ctx: Ctx) -> None:
+    """Writes of fig3b fail with ENOSPC part-way (in swarmcov.io, and in the figures module
+    writing into an existing folder); ``ctx.info["full"]`` switches it."""
+    import swarmcov.viz.figures
+
+    real = builtins.open
+    ctx.info["full"] = True
+
+    def fake(file: Any, mode: str = "r", *args: Any, **kwargs: Any) -> Any:
+        fh = real(file, mode, *args, **kwargs)
+        if ctx.info["full"] and ("w" in mode or "x" in mode) and "fig3b" in str(file):
+            return _FullFile(fh)
+        return fh
+
+    ctx.monkeypatch.setattr(swarmcov.io, "open", fake, raising=False)
+    ctx.monkeypatch.setattr(swarmcov.viz.figures, "open", fake, raising=False)
+
+
+def _no_figures_then_all(ctx: Ctx) -> None:
+    """Nothing of the failed set is left, and the same command then draws all of it."""
+    assert not (ctx.tmp / "run" / "figures").exists()
+    ctx.info["full"] = False
+    assert main(["plot", str(ctx.tmp / "run"), "--quiet"]) == 0
+    assert len(list((ctx.tmp / "run" / "figures").glob("fig3*.png"))) == 8
+
+
+def _plotted_before(ctx: Ctx) -> None:
+    _a_run(ctx)
+    assert main(["plot", str(ctx.tmp / "run"), "--quiet"]) == 0
+    figures = ctx.tmp / "run" / "figures"
+    ctx.info["before"] = {p.name: p.read_bytes() for p in figures.iterdir()}
+    (figures / "fig3a.png").write_bytes(b"an older figure")  # to see it is not replaced
+    ctx.info["before"]["fig3a.png"] = b"an older figure"
+    _figure_disk_full(ctx)
+
+
+def _figures_as_before(ctx: Ctx) -> None:
+    figures = ctx.tmp / "run" / "figures"
+    assert {p.name: p.read_bytes() for p in figures.iterdir()} == ctx.info["before"]
+
+
+def _no_bar(ctx: Ctx) -> None:
+    """The run's checks come before its progress bar: a bar that starts fails the row."""
+    import swarmcov.cli.run
+
+    def bar(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the progress bar started before the checks")
+
+    ctx.monkeypatch.setattr(swarmcov.cli.run, "progress_bar", bar)
+
+
+def _cost_normalized_zero(ctx: Ctx) -> None:
+    import pandas as pd
+
+    metrics = pd.read_csv(ctx.tmp / "out" / "metrics.csv")
+    assert list(metrics["cost_true"]) == [0.0, 0.0]
+    assert list(metrics["cost_normalized"]) == [0.0, 0.0]
+    summary = json.loads((ctx.tmp / "out" / "summary.json").read_text())
+    assert summary["final_cost_normalized"] == 0.0
+
+
+_OUT = ("--quiet", "--out", "{tmp}/out")
+ROWS += [
+    # 17. far from the origin: it works, or too fine for float64 there is refused; a freeze is seen
+    Row("far-world-runs", "r3.17", ("run", "{tmp}/far.toml", "--iterations", "2", "--set",
+        "navigation.timeout=3", *_OUT), 0, None, _write("far.toml", _scenario1_at(1.0, 1e8)),
+        _far_run_moved, True),
+    Row("far-world-too-fine", "r3.17", ("run", "{tmp}/far.toml", "--iterations", "2", *_OUT), 2,
+        r"^swarmcov: error: world\.domain: coordinates up to 1e\+08 are 1\.49e-08 apart in "
+        r"float64, too coarse for robots\.clearance = 1e-08: each length of the world must be "
+        r"at least 65536 such spacings \(0\.000977\)",
+        _write("far.toml", _scenario1_at(1e-6, 1e8))),
+    Row("frozen-swarm-stalls", "r3.17", ("run", "--iterations", "1", "--set",
+        "navigation.timeout=2", "--set", "navigation.navigator=frozen", *_OUT), 0, None,
+        _frozen_navigator, _freeze_counted, True),
+    # 19. a robot pushed back behind the wall past its door waypoint finds the door again
+    Row("route-lost-behind-wall", "r3.19", ("run", "{tmp}/door.toml", *_OUT), 0, None,
+        _door_world, _arrived_without_stall, True),
+    # 20. the probe's re-run
+    Row("center-outside-domain", "r3.20", ("run", "--set", "robots.center=[5.0,5.0]", *_OUT), 2,
+        r"^swarmcov: error: robots\.center: \(5, 5\) lies outside the domain "
+        r"\[0\.0, 1\.0, 0\.0, 1\.0\]$"),
+    Row("empty-owner-marker-is-stale", "r3.20", ("run", *FAST, *_OUT), 0, None,
+        _empty_markers, _only_fresh_marker_left, True),
+    Row("plot-disk-full-second-figure", "r3.20", ("plot", "{tmp}/run", "--quiet"), 1,
+        r"^swarmcov: error: no space left on device \(disk full\) writing "
+        r"\S+/run/figures/fig3b\.png$", _all(_a_run, _figure_disk_full), _no_figures_then_all),
+    Row("plot-overwrite-disk-full", "r3.20", ("plot", "{tmp}/run", "--quiet", "--overwrite"), 1,
+        r"^swarmcov: error: no space left on device \(disk full\) writing "
+        r"\S+/run/figures/fig3b\.png$", _plotted_before, _figures_as_before),
+    Row("no-bar-before-memory-error", "r3.20", ("run", "--set", "robots.count=1000000", "--out",
+        "{tmp}/out"), 2, r"^swarmcov: error: robots\.count: the run needs about ", _no_bar),
+    Row("no-bar-before-packing-error", "r3.20", ("run", "scenario3", "--robots", "400", "--out",
+        "{tmp}/out"), 2, r"^swarmcov: error: robots\.count: 400 robots .* do not fit",
+        _all(_compiled, _no_bar)),
+    Row("no-bar-before-center-error", "r3.20", ("run", "--set", "robots.center=[5.0,5.0]",
+        "--out", "{tmp}/out"), 2, r"^swarmcov: error: robots\.center: ", _no_bar),
+    Row("memory-blames-count", "r3.20", ("run", "--set", "robots.count=1000000", *_OUT), 2,
+        r"^swarmcov: error: robots\.count: the run needs about [\d.]+ TiB of memory, .* the "
+        r"largest part is the navigator"),
+    Row("memory-blames-iterations", "r3.20",
+        ("run", "--set", "mission.iterations=1000000000000000000", *_OUT), 2,
+        r"^swarmcov: error: mission\.iterations: the run needs about .* the largest part is "
+        r"the record"),
+    Row("navigate-duplicate-starts", "r3.20", ("navigate", "{tmp}/nav.toml", "--quiet"), 2,
+        r"^swarmcov: error: robots\.starts\[1\]: overlaps robot 0 \(centres 0 apart",
+        _write("nav.toml", "[robots]\nstarts = [[0.5, 0.5], [0.5, 0.5]]\n"
+               "goals = [[0.2, 0.2], [0.8, 0.8]]\n")),
+    Row("cost-normalized-without-field", "r3.20",
+        ("run", *FAST, "--set", "field.bumps=[]", *_OUT), 0, None, None,
+        _cost_normalized_zero, True),
 ]  # fmt: skip
 
 

@@ -62,7 +62,9 @@ __all__ = [
 #: process writing it (removed before the directory is renamed into place).
 OWNER_FILE = ".swarmcov-owner"
 #: An empty temporary directory of ours without a marker (killed between creating it and
-#: writing the marker, or made by an older swarmcov) is stale after this many seconds.
+#: writing the marker, or made by an older swarmcov), or any whose marker holds no owner (empty
+#: or garbled: killed while writing it), is stale after this many seconds (or once older than
+#: the machine's boot).
 STALE_UNMARKED_S = 3600.0
 _DISK_FULL = (errno.ENOSPC, errno.EDQUOT)
 
@@ -172,9 +174,38 @@ def _is_stale(entry: Path, unmarked: bool, mine: bool) -> bool:
         except OSError:
             return False
         return mine and empty and age >= STALE_UNMARKED_S
-    except (OSError, ValueError):
+    except ValueError:  # empty or garbled: its owner was killed while writing it
+        return _marker_abandoned(entry / OWNER_FILE)
+    except OSError:  # not ours to read
         return False
+    if not isinstance(owner, dict):
+        return _marker_abandoned(entry / OWNER_FILE)
     return _owner_gone(owner)
+
+
+def _boot_time() -> float | None:
+    """When this machine booted (Linux ``/proc/stat``), None where unknown."""
+    try:
+        with open("/proc/stat", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("btime "):
+                    return float(line.split()[1])
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def _marker_abandoned(marker: Path) -> bool:
+    """Whether a marker that holds no owner (empty or garbled) was abandoned: its owner writes
+    it right after making the directory, in one short write, so a marker still without an
+    owner once it is older than this machine's boot (older than every process running) or
+    than :data:`STALE_UNMARKED_S` belongs to a process that was killed while writing it."""
+    try:
+        written = marker.stat().st_mtime
+    except OSError:
+        return False
+    boot = _boot_time()
+    return (boot is not None and written < boot) or time.time() - written >= STALE_UNMARKED_S
 
 
 def remove_stale_temporaries(

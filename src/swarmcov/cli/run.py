@@ -26,7 +26,7 @@ def _default_out(name: str, seed: int) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ..mission import run
+    from ..mission import Mission
     from ..navigation import compile_kernels, compile_notice, kernels_cached
     from ..scenarios import load_scenario, scenario_seed
 
@@ -50,6 +50,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(compile_notice(), file=sys.stderr, flush=True)
         compile_kernels()
+    mission = Mission(config, seed=seed)  # its checks (seed, memory, start) before the bar
     bar = progress_bar(config.mission.iterations, args.quiet, "it")
 
     def progress(it: int, total: int, row: dict[str, float]) -> None:
@@ -58,7 +59,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             bar.set_postfix(max_var=f"{row['max_variance']:.3f}", refresh=False)
 
     try:
-        result = run(config, seed=seed, progress=progress)
+        result = mission.run(progress)
     finally:
         if bar is not None:
             bar.close()

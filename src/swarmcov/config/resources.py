@@ -287,11 +287,48 @@ def check_resources(config: Config, limit: int | None = None) -> dict[str, int]:
             hint = _HINTS["estimator_basis"]
         where = _limit_source()
         raise ConfigError(
-            f"{hint.split(' ')[0].rstrip(',')}: the run needs about {_size(total)} of memory, more "
+            f"{_culprit(config, name, hint)}: the run needs about {_size(total)} of memory, more "
             f"than the limit of {_size(limit)} ({where}); the largest part is the {name} "
             f"({_size(parts[name])}), which shrinks with {hint}"
         )
     return parts
+
+
+#: The keys that size each part, for naming the one to blame (:func:`_culprit`).
+_SIZED_BY = {
+    "grid": ("world.spacing",),
+    "estimator": (
+        "robots.count",
+        "mission.iterations",
+        "sensing.every_steps",
+        "world.spacing",
+        "estimation.method",
+    ),
+    "navigator": ("robots.count", "navigation.max_neighbors"),
+    "record": ("robots.count", "mission.iterations", "navigation.timeout", "world.spacing"),
+}
+
+
+def _culprit(config: Config, part: str, hint: str) -> str:
+    """The key to blame for ``part``: of the keys that size it, the one whose default would
+    shrink it most (``robots.count = 1e6`` for the navigator, not ``navigation.max_neighbors``
+    left unset; ``mission.iterations = 1e18`` for the record, not ``robots.count``); the first
+    key of ``hint`` when none would."""
+    from .schema import SECTIONS
+
+    best, least = hint.split(" ")[0].rstrip(","), estimate_memory(config)[part]
+    for key in _SIZED_BY.get(part, ()):
+        section, name = key.split(".")
+        field = SECTIONS[section].model_fields.get(name)
+        if field is None or field.default == getattr(getattr(config, section), name):
+            continue
+        try:
+            size = estimate_memory(config.replace_keys({key: field.default}))[part]
+        except ConfigError:  # the default does not fit with the rest (counted positions)
+            continue
+        if size < least:
+            best, least = key, size
+    return best
 
 
 def _grows_with_measurements(config: Config) -> bool:

@@ -144,10 +144,13 @@ class NavigationSpec:
         if len(starts) > 1:
             dist, idx = cKDTree(starts).query(starts, k=2)
             if np.min(dist[:, 1]) < 2 * r:
-                i = int(np.argmin(dist[:, 1]))
+                a = int(np.argmin(dist[:, 1]))
+                # the other robot of the pair (a duplicate may list the robot itself second)
+                b = int(idx[a, 1]) if int(idx[a, 1]) != a else int(idx[a, 0])
+                i, j = max(a, b), min(a, b)  # the later robot overlaps the earlier one
                 raise ConfigError(
-                    f"robots.starts[{i}]: overlaps robot {int(idx[i, 1])} "
-                    f"(centres {dist[i, 1]:.6g} apart, need >= 2 * radius = {2 * r})"
+                    f"robots.starts[{i}]: overlaps robot {j} "
+                    f"(centres {dist[a, 1]:.6g} apart, need >= 2 * radius = {2 * r})"
                 )
         starts.setflags(write=False)
         goals.setflags(write=False)

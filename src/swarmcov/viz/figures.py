@@ -6,6 +6,7 @@ Every figure is a :class:`matplotlib.figure.Figure` (no pyplot state, headless) 
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 from collections.abc import Callable, Sequence
@@ -20,7 +21,7 @@ from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 
 from ..errors import ConfigError
-from ..io import output_target, write_bytes_atomic
+from ..io import atomic_output_file, output_target, write_bytes_atomic, write_files
 from ..record import Result
 from ..world.shapes import polygons_of
 from . import FORMATS
@@ -66,11 +67,39 @@ def new_figure(figsize: tuple[float, float] = FIGSIZE) -> tuple[Figure, object]:
     return fig, fig.add_subplot()
 
 
-def save_figure(fig: Figure, path: str | os.PathLike[str], fmt: str = "png") -> Path:
-    """Write ``fig`` atomically (:func:`swarmcov.io.write_bytes_atomic`)."""
+def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
+    """``fig`` encoded as a ``fmt`` file."""
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=DPI, metadata={"Software": None} if fmt == "png" else None)
-    return write_bytes_atomic(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_figure(fig: Figure, path: str | os.PathLike[str], fmt: str = "png") -> Path:
+    """Write ``fig`` atomically (:func:`swarmcov.io.write_bytes_atomic`)."""
+    return write_bytes_atomic(path, figure_bytes(fig, fmt))
+
+
+def _write_set(dest: Path, files: dict[str, bytes]) -> list[Path]:
+    """Write ``name -> bytes`` into ``dest`` all or none: a new (or empty) folder appears whole
+    (:func:`swarmcov.io.write_files`, as a run directory does); into a folder holding other
+    files every file is written to a temporary beside it first, and only once all are written
+    do they replace their names (:func:`swarmcov.io.atomic_output_file`), so a full disk
+    leaves the folder as it was."""
+    if not dest.exists() or (dest.is_dir() and not any(dest.iterdir())):
+        write_files(dest, files)
+    else:
+        with contextlib.ExitStack() as stack:
+            temporaries = {
+                name: stack.enter_context(atomic_output_file(dest / name)) for name in files
+            }
+            for name, tmp in temporaries.items():
+                try:
+                    with open(tmp, "wb") as fh:
+                        fh.write(files[name])
+                except OSError as exc:
+                    exc.filename = str(dest / name)  # the file it was for, not its temporary
+                    raise
+    return [dest / name for name in files]
 
 
 def voronoi_edges(labels: np.ndarray) -> np.ndarray:
@@ -377,9 +406,8 @@ def plot_run(
     output_target(dest)  # a link to a directory is followed, a dangling one refused
     if dest.exists() and not dest.is_dir():
         raise ConfigError(f"--out: {dest} exists and is not a directory")
-    dest.mkdir(parents=True, exist_ok=True)
-    paths = []
+    files = {}  # every figure drawn before any is written: the set appears whole or not at all
     for name in wanted:
         fig = FIGURE3[name](run, iteration) if name == "fig3a" else FIGURE3[name](run)
-        paths.append(save_figure(fig, dest / f"{name}.{fmt}", fmt))
-    return paths
+        files[f"{name}.{fmt}"] = figure_bytes(fig, fmt)
+    return _write_set(dest, files)

@@ -380,6 +380,10 @@ def pack_positions(
         if center is None
         else np.asarray(center, dtype=float)
     )
+    if not (xmin <= c[0] <= xmax and ymin <= c[1] <= ymax):  # as obstacles are refused
+        raise ConfigError(
+            f"robots.center: ({c[0]:g}, {c[1]:g}) lies outside the domain {list(world.domain)}"
+        )
     pitch = 2.0 * (radius + clearance) * (1.0 + 1e-9)
     row = pitch * np.sqrt(3.0) / 2.0
     nj = int(np.ceil(max(c[1] - ymin, ymax - c[1]) / row)) + 1
