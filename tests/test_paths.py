@@ -223,6 +223,18 @@ def test_a_relative_path_in_a_configuration_is_made_absolute(tmp_path, monkeypat
     assert Config.from_dict({"world": {"map": "./floor.yaml"}}).world.map == config.world.map
 
 
+def test_a_configuration_without_relative_paths_needs_no_current_directory(
+    tmp_path, monkeypatch
+) -> None:
+    """A worker whose directory was removed still builds configurations (the current
+    directory is asked for only to resolve a relative path)."""
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    monkeypatch.chdir(gone)
+    gone.rmdir()
+    assert swarmcov.load_scenario("office").replace_key("robots", 3).robots.count == 3
+
+
 def test_a_scenario_file_s_paths_are_read_against_its_folder_from_anywhere(
     tmp_path, monkeypatch
 ) -> None:

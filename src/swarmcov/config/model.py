@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -92,7 +91,7 @@ class Config(BaseModel):
             return data
         from .toml import resolve_paths
 
-        return resolve_paths(dict(data), os.getcwd())
+        return resolve_paths(dict(data), None)
 
     @model_validator(mode="before")
     @classmethod

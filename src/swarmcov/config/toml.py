@@ -102,19 +102,22 @@ def parse_toml(text: str, source: str = "<string>") -> Config:
     return Config.from_dict(_split_seed(load_toml(text, source), source)[0])
 
 
-def resolve_path_value(folder: str | Path, value: Any) -> Any:
-    """A file path ``value`` joined to ``folder`` and made absolute when it is relative (``~``
-    expanded); anything but a non-empty string is returned as it is."""
+def resolve_path_value(folder: str | Path | None, value: Any) -> Any:
+    """A file path ``value`` joined to ``folder`` (None: the current directory) and made
+    absolute when it is relative (``~`` expanded); anything but a non-empty string is returned
+    as it is. The current directory is only asked for when a path is relative."""
     if not isinstance(value, str) or not value:
         return value
     path = Path(value).expanduser()
-    return str(path if path.is_absolute() else Path(os.path.abspath(Path(folder) / path)))
+    if path.is_absolute():
+        return str(path)
+    return os.path.abspath(path if folder is None else Path(folder) / path)
 
 
-def resolve_paths(data: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+def resolve_paths(data: dict[str, Any], folder: str | Path | None) -> dict[str, Any]:
     """``data`` with every relative path of :data:`~swarmcov.config.schema.PATH_KEYS`
-    (``world.map``, ``field.file``, ``robots.positions_file``) joined to ``folder`` and made
-    absolute."""
+    (``world.map``, ``field.file``, ``robots.positions_file``) joined to ``folder`` (None:
+    the current directory) and made absolute."""
     out = dict(data)
     for section, key in PATH_KEYS:
         table = out.get(section)
