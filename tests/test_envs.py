@@ -460,13 +460,34 @@ def test_observation_and_window_sizes_go_through_the_memory_check(monkeypatch):
 # ---------------------------------------------------------------------------- docs, example
 
 
-@pytest.mark.slow
-def test_learning_doc_examples_run():
-    """The Python blocks of docs/learning.md, in order, as written (a full Scenario 1)."""
+def _learning_blocks() -> list[str]:
     import re
 
     text = (ROOT / "docs" / "learning.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("needs", ["stable_baselines3", "supersuit"])
+def test_learning_doc_sb3_recipes_run(needs):
+    """The Stable-Baselines3 and the SuperSuit recipe of docs/learning.md, where installed."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip(needs)
+    (block,) = [
+        b
+        for b in _learning_blocks()
+        if f"import {needs}" in b or (needs == "stable_baselines3" and "check_env(env)" in b)
+    ]
+    ns: dict = {"__name__": "example"}
+    exec(compile(block, f"learning.md: {needs} recipe", "exec"), ns)
+    assert ns["model"].num_timesteps >= 64
+
+
+@pytest.mark.slow
+def test_learning_doc_examples_run():
+    """The Python blocks of docs/learning.md but the SB3 recipes, in order, as written (a full
+    Scenario 1)."""
+    blocks = [b for b in _learning_blocks() if "stable_baselines3" not in b]
     assert len(blocks) == 3
     ns: dict = {"__name__": "example"}
     exec(compile(blocks[0], "learning.md block 1", "exec"), ns)
