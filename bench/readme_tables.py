@@ -486,7 +486,7 @@ def envs(src: Sources) -> str:
         "mission": "`Mission.step`, the paper's controller",
         "env+expert": '`env.step` following `info["expert_action"]`',
         "env replay": "`env.step`, expert off, the same actions",
-        "mission replay": "`Mission.step`, external controller, the same goals",
+        "mission replay": "`Mission.observe` + `act`, the same goals",
     }
     rows = [
         [
