@@ -557,5 +557,5 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
     address = f"tcp://127.0.0.1:{_free_port()}"
     cmd = ["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", address, "--quiet"]
     assert main(cmd) == 2
-    assert "cannot connect" in capsys.readouterr().err
+    assert f"no Dask scheduler answered at {address} within 1 s" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
