@@ -97,8 +97,9 @@ def main() -> int:
         print(f"{k:10s} {v:10.1f}")
     ratio = med["engine"] / med["baseline"]
     print(f"ratio engine / baseline: {ratio:.3f} (same mission time: {same})")
-    met = ratio >= TARGET_RATIO
-    line = f"target: real-time factor within 5% of the baseline: {'met' if met else 'NOT met'}"
+    met = ratio >= TARGET_RATIO and same  # a ratio of two different missions says nothing
+    why = "" if same else " (the two ran different missions)"
+    line = f"target: real-time factor within 5% of the baseline: {'met' if met else 'NOT met'}{why}"
     print(line)
     rec.table(
         "repeats",
