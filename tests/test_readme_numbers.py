@@ -51,17 +51,9 @@ def test_readme_and_docs_match_their_data():
         )
         assert rendered == text
     # the README's timing and ranking tables are among the regions
-    for needed in (
-        "targets",
-        "cc-mission",
-        "gp",
-        "gp-scale",
-        "navigator",
-        "blocks",
-        "mission",
-        "ranking",
-    ):
+    for needed in ("targets", "gp", "gp-scale", "navigator", "blocks", "mission", "ranking"):
         assert needed in names
+    assert "cc-mission" in names or "cc-missions" in names  # the 32-robot case, or both
     assert set(names) <= set(gen.REGIONS)
 
 
