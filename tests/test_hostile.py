@@ -900,6 +900,9 @@ ROWS += [
 
 
 # ------------------------------------------------- issue 22: items 5, 6, 7, 8, 9 and 12
+# (5, Mission.step all or nothing: tests/test_mission.py, test_an_interrupted_step_is_rolled_back
+# and the two after it; 8's Gym obs_size and PettingZoo window: tests/test_envs.py,
+# test_observation_and_window_sizes_go_through_the_memory_check)
 def _fast_connect(ctx: Ctx) -> None:
     import swarmcov.experiments.sweep.runner
 
