@@ -46,7 +46,8 @@ TURN_DISTANCES = 5.0
 #: ... of a robot not at its goal whose nearest other robot's centre is farther than this many
 #: radii (nobody near it: nothing but obstacles and the boundary can be holding it back), or of
 #: any robot not at its goal in a deadlock: every robot as still (those at their goal too) and
-#: two or more short of it (they wait for each other, and nobody moves who could make room).
+#: another robot short of its goal within this many radii (they wait for each other, and nobody
+#: moves who could make room).
 ISOLATION_RADII = 6.0
 
 
@@ -302,11 +303,12 @@ class Recorder:
         :data:`STALL_FRACTION` of ``v_max * dt`` per step over the last :data:`STALL_WINDOW`
         steps of the iteration (never :data:`TURN_DISTANCES` times that far away in between),
         and have nobody within :data:`ISOLATION_RADII` radii or are in a deadlock (every robot
-        as still and two or more short of their goals; one who waits while another moves, or
-        alone among parked robots, is not stalled). The least obstacle clearance of each of these
-        steps comes from one call and their robot distances from one pass over all pairs (per
-        step, the geometry's nearest-edge search and the k-d tree cost more in call overhead
-        than in search); each value is the one a query of its step alone gives."""
+        as still and another short of its goal within that reach; one who waits while another
+        moves, or alone among parked robots, is not stalled). The least obstacle clearance of
+        each of these steps comes from one call and their robot distances from one pass over
+        all pairs (per step, the geometry's nearest-edge search and the k-d tree cost more in
+        call overhead than in search); each value is the one a query of its step alone
+        gives."""
         if not self._pending_goals:
             return
         steps = np.stack(self.positions[-len(self._pending_goals) :])
@@ -334,10 +336,17 @@ class Recorder:
                 away = seq[rows, i[:, None]] - seq[judged[a] - STALL_WINDOW, i][:, None, :]
                 still[a, i] = _length(away).max(axis=1) < TURN_DISTANCES * self.stall_distance
             short = _length(to_goal) >= self._arrival
-            alone = near[k] > ISOLATION_RADII * self.radius
-            # a deadlock: nobody moves anywhere and two or more wait (for each other)
-            deadlock = np.all(still, axis=1) & (np.count_nonzero(still & short, axis=1) >= 2)
-            stalled = still & short & (alone | deadlock[:, None])
+            reach = ISOLATION_RADII * self.radius
+            stalled = still & short & (near[k] > reach)
+            # a deadlock: nobody moves anywhere, and robots short of their goals wait for each
+            # other (another such within reach)
+            for a in np.flatnonzero(np.all(still, axis=1)):
+                waiting = np.flatnonzero(short[a])
+                if len(waiting) >= 2:
+                    p = steps[k[a], waiting]
+                    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+                    np.fill_diagonal(d, np.inf)
+                    stalled[a, waiting] |= d.min(axis=1) <= reach
             count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count
