@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
@@ -476,6 +476,15 @@ def test_grid_pairs_equal_kdtree(seed, n, reach):
     st.booleans(),
     st.sampled_from([None, 0.5]),
 )
+# robots near a wall with a finite horizon, where the step before 9843a9b differed from the
+# stages in the last bit (it clipped the preferred velocity after building the regions): about
+# 3 in 1000 random examples, so the test failed now and then
+@example(2567773750, 99, None, 10, True, 0.5)
+@example(1259017115, 129, 0.5, 10, True, 0.5)
+@example(346108774, 75, None, 10, True, 0.5)
+@example(4130585029, 26, 0.5, None, True, 0.5)
+@example(141221205, 73, 3.0, 10, True, 0.5)
+@example(2087886328, 118, None, None, True, 0.5)
 def test_fused_step_equals_reference_stages(seed, n, dist, kmax, bounded, horizon):
     """The one-call step computes exactly what cKDTree + HRVO + safety projection compute."""
     rng = np.random.default_rng(seed)
