@@ -37,6 +37,8 @@ from .. import registry
 from ..config import Config, check_resources
 from ..controllers import Decision, Observation
 from ..estimation import resolve_method
+from ..navigation import HRVONavigator, obstacle_segments
+from ..navigation.safety import MARGIN_REL, safe_velocities
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes, segment_clear
 from ..record import METRIC_COLUMNS, Result, provenance
@@ -47,7 +49,7 @@ from .atomic import checkpoint, roll_back
 from .blas import one_blas_thread
 from .decision import check_decision
 from .recorder import STALL_FRACTION, STALL_WINDOW, Recorder
-from .setup import Space, build_world, start_positions
+from .setup import Space, build_world, grown_obstacles, start_positions
 from .state import MissionState, readonly
 from .strategies import STRATEGY_NUMBERS
 
@@ -444,7 +446,7 @@ class Mission:
         cost_every = self.config.metrics.cost_every_steps
         origin, local = self._frame()
         mark = s.positions  # the positions REROUTE_STEPS steps ago, for _reroute
-        squeeze = 0  # steps left to take with the navigator of no clearance
+        squeeze = 0  # steps left to take with the navigator of no clearance between robots
         for step in range(1, steps + 1):
             targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
@@ -456,9 +458,13 @@ class Mission:
             squeeze -= 1
             if origin is None:
                 s.velocities = navigator.step(s.positions, s.velocities, preferred)
+                if navigator is not self.navigator:
+                    s.velocities = self._keep_clear(s.positions, s.velocities)
                 s.positions = s.positions + s.velocities * nc.dt
             else:  # integrated relative to the navigator's origin, rounded to the world's once
                 s.velocities = navigator.step(local, s.velocities, preferred)
+                if navigator is not self.navigator:
+                    s.velocities = self._keep_clear(local, s.velocities)
                 local = local + s.velocities * nc.dt
                 s.positions = origin + local
             s.steps += 1
@@ -508,8 +514,8 @@ class Mission:
           it) those that see their waypoint are held by each other and by the clearance they
           all keep (two robots at a door, each ``r + c`` from a jamb and ``2 (r + c)`` from the
           other, neither yielding): the next :data:`REROUTE_STEPS` steps are taken without the
-          clearance margin, which the safety projection does not need (it keeps ``2 r``
-          between robots and ``r`` from obstacles).
+          clearance margin between robots, which the safety projection does not need (it keeps
+          ``2 r`` between them), and with the clearance kept to obstacles (:meth:`_squeezer`).
 
         Checked every quarter of the stall window, a robot so held is on its way again before it
         would count as stalled."""
@@ -537,12 +543,57 @@ class Mission:
         return PaddedRoutes(s.routes), index, squeeze
 
     def _squeezer(self) -> Any:
-        """The navigator of this configuration with ``robots.clearance = 0`` (made once)."""
+        """The navigator of a deadlock (made once): this configuration's with
+        ``robots.clearance = 0`` between robots; an HRVO navigator's obstacles are those of the
+        world grown by the clearance (:func:`~swarmcov.mission.setup.grown_obstacles`), so that
+        it still steers every robot ``r + c`` clear of the obstacles and the domain's boundary,
+        and :meth:`_keep_clear` makes that margin hard for any navigator."""
         if getattr(self, "_squeezing", None) is None:
             c = self.config
             entry = registry.get("navigator", c.navigation.navigator, key="navigation.navigator")
-            self._squeezing = entry.factory(c.replace_keys({"robots.clearance": 0.0}), self.world)
+            nav = entry.factory(c.replace_keys({"robots.clearance": 0.0}), self.world)
+            if isinstance(nav, HRVONavigator) and c.robots.clearance > 0:
+                circles, segments = grown_obstacles(self.world, c.robots.clearance)
+                o = np.zeros(2) if nav.origin is None else nav.origin
+                circles[:, :2] -= o
+                segments -= np.concatenate([o, o])
+                nav.obstacles = np.ascontiguousarray(circles)
+                nav.segments = np.ascontiguousarray(segments)
+            self._squeezing = nav
         return self._squeezing
+
+    def _keep_clear(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+        """A squeeze step's ``velocities`` scaled down (:func:`~swarmcov.navigation.safety.
+        safe_velocities`) so that no robot comes closer than ``r + c`` to an obstacle or the
+        domain's walls (nor closer than it already is), the capsules of the obstacles' edges
+        exactly, while ``2 r`` is kept between robots: the squeezer's own safety projection keeps
+        ``r`` from its obstacles, and a navigator other than HRVO may not know the grown ones.
+        ``positions`` are relative to the navigator's origin when it has one (:meth:`_frame`)."""
+        kept = getattr(self, "_clear_of", None)
+        if kept is None:
+            origin, _ = self._frame()
+            ox, oy = (0.0, 0.0) if origin is None else (float(origin[0]), float(origin[1]))
+            obstacles = np.array(self.world.obstacles, dtype=float)
+            obstacles[:, :2] -= (ox, oy)
+            segments = np.array(obstacle_segments(self.world), dtype=float)
+            segments -= (ox, oy, ox, oy)
+            x0, x1, y0, y1 = self.world.domain
+            domain = (x0 - ox, x1 - ox, y0 - oy, y1 - oy)
+            rel = float(getattr(self.navigator, "_margin_rel", MARGIN_REL))
+            kept = self._clear_of = (obstacles, segments, domain, rel)
+        obstacles, segments, domain, rel = kept
+        rc = self.config.robots
+        return safe_velocities(
+            positions,
+            velocities,
+            radius=rc.radius,
+            dt=self.config.navigation.dt,
+            obstacles=obstacles,
+            domain=domain,
+            segments=segments,
+            margin_rel=rel,
+            obstacle_radius=rc.radius + rc.clearance,
+        )
 
     def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
         """The navigator's origin (``None``: it takes world coordinates) and the positions

@@ -5,17 +5,50 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from ..config import Config
 from ..errors import ConfigError
 from ..world import World, check_positions, pack_positions
 
-__all__ = ["Space", "build_world", "start_positions"]
+__all__ = ["Space", "build_world", "grown_obstacles", "start_positions"]
 
 
 def build_world(config: Config) -> World:
     """The world of ``config``: domain, grid and obstacles of every kind."""
     return World.from_config(config.world)
+
+
+def grown_obstacles(world: World, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The obstacles of ``world`` grown by ``margin``, exactly, as a navigator's circles
+    ``(k, 3)`` and segments ``(m, 4)``: the world's circles with ``margin`` added to their
+    radii and a circle of radius ``margin`` at every vertex of the obstacle edges
+    (:func:`~swarmcov.navigation.obstacle_segments`), the edges moved ``margin`` out of their
+    obstacle, and the domain's boundary moved ``margin`` in. A point is ``d >= 0`` from these
+    exactly when it is ``d + margin`` from the world's obstacles and boundary (the grown
+    obstacles are the Minkowski sum of the obstacles and a disc of radius ``margin``): a robot
+    of radius ``r`` that keeps ``r`` from them keeps ``r + margin`` from the world."""
+    from ..navigation import obstacle_segments
+
+    circles = np.array(world.obstacles, dtype=float).reshape(-1, 3)
+    circles[:, 2] += margin
+    edges = np.array(obstacle_segments(world), dtype=float).reshape(-1, 4)
+    x0, x1, y0, y1 = world.domain
+    moved = np.zeros((0, 4))
+    corners = np.zeros((0, 3))
+    if len(edges):
+        d = edges[:, 2:] - edges[:, :2]
+        n = np.column_stack([d[:, 1], -d[:, 0]]) / np.hypot(d[:, 0], d[:, 1])[:, None]
+        mid = 0.5 * (edges[:, :2] + edges[:, 2:])
+        probe = mid + n * (1e-6 * min(x1 - x0, y1 - y0))
+        inside = shapely.contains_xy(world.geometry, probe[:, 0], probe[:, 1])
+        n[inside] *= -1.0  # out of the obstacle
+        moved = edges + margin * np.hstack([n, n])
+        ends = np.unique(np.vstack([edges[:, :2], edges[:, 2:]]), axis=0)
+        corners = np.column_stack([ends, np.full(len(ends), float(margin))])
+    a, b, c, e = x0 + margin, x1 - margin, y0 + margin, y1 - margin
+    inner = np.array([[a, c, b, c], [b, c, b, e], [b, e, a, e], [a, e, a, c]], dtype=float)
+    return np.vstack([circles, corners]), np.vstack([moved, inner])
 
 
 def start_positions(config: Config, world: World) -> np.ndarray:

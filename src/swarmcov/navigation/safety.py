@@ -171,11 +171,14 @@ def safe_velocities(
     tree: cKDTree | None = None,
     segments: np.ndarray | None = None,
     margin_rel: float = MARGIN_REL,
+    obstacle_radius: float | None = None,
 ) -> np.ndarray:
     """Scale ``velocities`` ``(n, 2)`` so that the step ``positions + dt * v`` stays safe.
 
     ``positions`` must be a safe state; ``obstacles`` are circles ``(m, 3)``, ``segments``
     obstacle edges ``(ms, 4)``; ``margin_rel`` the relative margin of :func:`safety_margin`.
+    ``obstacle_radius`` (default ``radius``) is the radius kept from obstacles and the domain's
+    walls, ``radius`` the one of the robots among themselves (``2 radius`` between two).
     Returns new ``(n, 2)`` velocities, each a non-negative multiple (at most 1) of the
     proposed one.
     """
@@ -186,7 +189,8 @@ def safe_velocities(
         return v.copy()
     margin = safety_margin(p, radius, domain, margin_rel)
     disp = dt * v
-    alpha = static_fractions(p, disp, radius, obstacles, domain, margin, segments)
+    keep = radius if obstacle_radius is None else obstacle_radius
+    alpha = static_fractions(p, disp, keep, obstacles, domain, margin, segments)
     if n > 1:
         step = float(np.sqrt(np.max(_dot2(disp, disp))))
         reach = 2.0 * radius + margin + 2.0 * step * (1.0 + 1e-9) + margin
