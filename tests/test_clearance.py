@@ -18,10 +18,10 @@ import shapely
 import swarmcov
 from swarmcov.world import World
 
-#: Rounding allowed below the clearance: the safety projection's own margin is added on top of
-#: every constraint (1e-9 of the world's 20 m scale), and the grown geometry's vertices are
-#: rounded to float64 (about 1e-15 m here); 1e-9 m is far below the 0.05 m the squeeze without
-#: the obstacle clearance lost in the office (0.0966 m for a clearance of 0.15 m).
+#: Rounding allowed below the clearance: the safety projection adds its own margin (1e-9 of the
+#: world's 20 m scale) on top of every constraint and the grown obstacles' edges are moved in
+#: float64 (about 1e-15 m here); 1e-9 m is far below the 0.053 m lost by the squeeze that
+#: dropped the clearance to obstacles too (0.0966 m from the walls, 0.15 m configured).
 TOL = 1e-9
 
 
