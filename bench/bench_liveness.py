@@ -16,6 +16,7 @@ compares the paper's unlimited horizon).
     python bench/bench_liveness.py                       # n = 3 .. 16, 10 seeds, all presets
     python bench/bench_liveness.py --set navigation.obstacle_horizon_s=inf
     python bench/bench_liveness.py --sizes 9 --seeds 8 --no-presets
+    python bench/bench_liveness.py --sizes --no-presets --floors 20   # office, warehouse
 """
 
 from __future__ import annotations
@@ -84,6 +85,35 @@ def preset_table(names, sets, iterations) -> list[dict]:
     return rows
 
 
+#: The floors of ``--floors``: presets and swarm sizes, 100 iterations each.
+FLOORS = ("office", "warehouse")
+FLOOR_SIZES = (8, 16, 32)
+FLOOR_ITERATIONS = 100
+
+
+def floor_table(seeds: int, sets: list[str]) -> list[dict]:
+    """The office and the warehouse with 8, 16 and 32 robots, seeds ``0 .. seeds - 1``: the
+    stalled robot-steps (a robot pushed back behind a wall past its door waypoint stalled the
+    office with 16 robots, seeds 0 and 19; two robots at a door froze each other with 8)."""
+    rows = []
+    for name in FLOORS:
+        for n in FLOOR_SIZES:
+            sets_n = [f"robots.count={n}", f"iterations={FLOOR_ITERATIONS}", *sets]
+            runs = [run_one(name, sets_n, s) for s in range(seeds)]
+            rows.append(
+                {
+                    "preset": name,
+                    "n": n,
+                    "stalled": sum(r["stalled"] for r in runs),
+                    "runs_stalled": sum(r["stalled"] > 0 for r in runs),
+                    "runs": len(runs),
+                    "collisions": sum(r["collisions"] for r in runs),
+                }
+            )
+            print(f"{name} n={n}: {rows[-1]}", file=sys.stderr, flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="*", default=list(DEFAULT_SIZES))
@@ -92,12 +122,20 @@ def main(argv=None) -> int:
     parser.add_argument("--presets", nargs="*", default=None, help="default: every preset")
     parser.add_argument("--no-presets", action="store_true")
     parser.add_argument("--iterations", type=int, default=PRESET_ITERATIONS)
+    parser.add_argument(
+        "--floors",
+        type=int,
+        default=0,
+        metavar="SEEDS",
+        help="also the office and the warehouse at 8, 16, 32 robots, seeds 0 .. SEEDS-1",
+    )
     args = parser.parse_args(argv)
     rec = Results("bench_liveness")
     with threadpool_limits(limits=1):
         rows = scenario3_table(args.sizes, args.seeds, args.sets) if args.sizes else []
         names = [] if args.no_presets else (args.presets or swarmcov.list_scenarios())
         presets = preset_table(names, args.sets, args.iterations)
+        floors = floor_table(args.floors, args.sets) if args.floors else []
     extra = f" with {' '.join(args.sets)}" if args.sets else ""
     if rows:
         print(f"Scenario 3, seeds 0..{args.seeds - 1}{extra}")
@@ -124,6 +162,17 @@ def main(argv=None) -> int:
                 f"{r['preset']:>12} | {r['stalled']:>8} {r['robot_steps']:>11} | "
                 f"{r['time_s']:>7.2f} {r['collisions']:>4}"
             )
+    if floors:
+        print(f"\nFloors, seeds 0..{args.floors - 1}, {FLOOR_ITERATIONS} iterations{extra}")
+        head = f"{'preset':>10} {'n':>3} | {'stalled':>8} {'runs':>6} | {'coll':>4}"
+        print(head)
+        print("-" * len(head))
+        for r in floors:
+            print(
+                f"{r['preset']:>10} {r['n']:>3} | {r['stalled']:>8} "
+                f"{r['runs_stalled']:>2}/{r['runs']:<3} | {r['collisions']:>4}"
+            )
+        rec.table("floors", floors)
     rec.table("scenario3", rows)
     rec.table("presets", presets)
     rec.value("seeds", args.seeds)
