@@ -371,14 +371,25 @@ def test_cc32_preset() -> None:
     # the oracle (NearOptimalCVT's 10 restarts) and plain online Lloyd (ClairvoyantCVT)
     assert cvt["clairvoyant"].controller.params["restarts"] == 10
     assert cvt["clairvoyant-online"].controller.params["restarts"] == 0
+    assert cvt["clairvoyant-online-20"].controller.params["restarts"] == 0
+    # ClairvoyantCVT recomputes its centroids every step: clairvoyant-online decides every
+    # step for the whole mission (no cap or timeout ends a phase or the mission sooner); every
+    # other controller every 20 steps
+    online = cvt["clairvoyant-online"]
+    assert online.mission.replan_every_steps == 1
+    assert online.navigation.timeout == online.navigation.dt == 1.0
+    assert online.mission.iterations * online.navigation.dt > online.mission.time_limit_s
+    every = {k: c.mission.replan_every_steps for k, c in cvt.items() if k != "clairvoyant-online"}
+    assert set(every.values()) == {20}
     # a coarser GP basis only where no decision reads the GP
     coarse = {k for k, c in cvt.items() if c.estimation.params.get("tol") == 1e-4}
     assert coarse == {
         "clairvoyant",
-        "clairvoyant-online",
+        "clairvoyant-online-20",
         "centralized_cvt",
         "centralized_cvt-u0.5",
     }
+    assert online.estimation.params["tol"] == 1e-2  # 600 solves that no decision reads
 
 
 # ------------------------------------------------- cross-check against CoverageControl
