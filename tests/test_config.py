@@ -121,7 +121,7 @@ NEW_KEYS = {
     "field": ["kind"],
     "partition": ["method", "cells"],
     "mission": ["time_limit_s"],
-    "navigation": ["obstacle_horizon_s", "robot_horizon_s"],
+    "navigation": ["obstacle_horizon_s", "robot_horizon_s", "unstick"],
 }
 NEW_TABLES = ["sensing", "planning", "controller", "metrics"]
 

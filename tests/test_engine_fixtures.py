@@ -16,10 +16,13 @@ older sets carry less: ``unrecorded`` (written before machines were recorded) an
   set in what carries across machines (see there: the first iteration, within a relative
   tolerance of ``1e-9``, and the labels exactly).
 
-One result has changed on purpose since: the obstacle velocity obstacles now have a time
+Two results have changed on purpose since: the obstacle velocity obstacles now have a time
 horizon (``navigation.obstacle_horizon_s``, default 1 s), which removes the stall of isolated
-robots in front of obstacles. With the literal infinite horizon of the paper and of the code
-before (``navigation.obstacle_horizon_s = inf``) every file is still the same.
+robots in front of obstacles; and robots that lost sight of their waypoint are re-routed and
+deadlocks broken (``navigation.unstick``, default on; with the infinite horizon, Scenario 2's
+16 robots meet such a deadlock in iteration 1). With the literal infinite horizon of the paper
+and of the code before and neither (``navigation.obstacle_horizon_s = inf``,
+``navigation.unstick = false``) every file is still the same.
 
 Every result file is compared, wall-clock fields aside (``wall_time_s`` in ``summary.json`` and
 the ``t_*_s`` columns of ``metrics.csv``). ``config.toml`` has gained the keys of the stages
@@ -48,7 +51,7 @@ FIXTURES = Path(__file__).parent / "fixtures" / "runs"
 MACHINE_FILE = "machine.json"
 RECORD = "python tests/fixtures/record_fixtures.py"
 #: The setting under which today's code reproduces the code before the engine.
-FORMER_BEHAVIOUR = ["navigation.obstacle_horizon_s=inf"]
+FORMER_BEHAVIOUR = ["navigation.obstacle_horizon_s=inf", "navigation.unstick=false"]
 #: Relative and absolute tolerance of the comparison across machines
 #: (:func:`test_run_agrees_with_every_fixture_set` says why).
 RTOL, ATOL = 1e-9, 1e-12

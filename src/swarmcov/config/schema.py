@@ -262,7 +262,11 @@ class NavigationConfig(StageSection):
     robot can stall short of a goal lying in front of an obstacle); ``robot_horizon_s``:
     likewise for the other robots (unset: :data:`ROBOT_HORIZON_FACTOR` times the obstacle
     horizon, so ``inf`` with the paper's, under which a robot can hover short of its goal,
-    held back by the cone of a moving robot 6 or 7 radii away)."""
+    held back by the cone of a moving robot 6 or 7 radii away); ``unstick``: a robot short of
+    its goal that has barely moved and lost sight of its waypoint gets a new route from where
+    it stands, and a deadlock (every robot still) is broken by a few steps without the
+    clearance margin between robots, never to obstacles (``Mission._reroute``); ``false``: the
+    navigation of the paper, where such robots wait for the iteration's timeout."""
 
     section: ClassVar[str] = "navigation"
     stage_kind: ClassVar[str] = "navigator"
@@ -278,6 +282,7 @@ class NavigationConfig(StageSection):
     max_neighbors: integer(1) | None = None  # type: ignore[valid-type]
     obstacle_horizon_s: HorizonSeconds = 1.0
     robot_horizon_s: HorizonSeconds | None = None
+    unstick: bool = True
 
     @model_validator(mode="after")
     def _timeout(self) -> NavigationConfig:

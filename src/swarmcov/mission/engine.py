@@ -479,7 +479,7 @@ class Mission:
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
             s.arrived = np.linalg.norm(s.positions - s.goals, axis=1) < nc.delta
-            if step % REROUTE_STEPS == 0:
+            if nc.unstick and step % REROUTE_STEPS == 0:
                 padded, route_index, held = self._reroute(padded, route_index, mark)
                 squeeze = REROUTE_STEPS if held else squeeze
                 mark = s.positions
