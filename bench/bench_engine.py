@@ -3,8 +3,9 @@
 Checks out a baseline revision (default: the last commit before the engine) into a temporary
 git worktree and times Scenario 2 with 16 robots (100 iterations) with both, alternating, each in
 its own subprocess (compilation excluded: every process first runs one untimed short mission),
-both with the paper's infinite obstacle horizon (``navigation.obstacle_horizon_s = inf`` where
-the code has the key; the baseline predates it), so that both run the same mission.
+both with the paper's navigator (``navigation.obstacle_horizon_s = inf`` and
+``navigation.unstick = false`` where the code has the keys; the baseline predates them), so that
+both run the same mission.
 Prints wall time and real-time factor per repeat, the medians and their ratio; the target is a
 real-time factor within 5% of the baseline's (ratio >= 0.95).
 
@@ -35,12 +36,15 @@ iterations = int(sys.argv[1])
 warm = ["iterations=1", "navigation.timeout=0.5"]
 swarmcov.run(apply_overrides(swarmcov.load_scenario("scenario1"), warm), seed=0)
 overrides = [f"iterations={iterations}", "robots=16"]
-try:  # the paper's navigator; code older than the horizons has no such key and is that navigator
-    config = apply_overrides(
-        swarmcov.load_scenario("scenario2"), [*overrides, "navigation.obstacle_horizon_s=inf"]
-    )
-except swarmcov.ConfigError:
-    config = apply_overrides(swarmcov.load_scenario("scenario2"), overrides)
+# the paper's navigator: the infinite horizon and no unsticking, where the code has the keys
+# (code older than them has neither and is that navigator)
+config = swarmcov.load_scenario("scenario2")
+for key in ("navigation.obstacle_horizon_s=inf", "navigation.unstick=false"):
+    try:
+        config = apply_overrides(config, [key])
+    except swarmcov.ConfigError:
+        pass
+config = apply_overrides(config, overrides)
 t0 = time.perf_counter()
 result = swarmcov.run(config, seed=0)
 wall = time.perf_counter() - t0
