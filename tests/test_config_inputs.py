@@ -208,7 +208,9 @@ def test_memory_estimate_grows_as_each_part_should():
                 "robots.clearance=0",
                 "estimation.method=cells",
             ],
-            "navigation.max_neighbors",
+            # the count is what the user asked for; the message also names the key that would
+            # shrink the navigator's part (navigation.max_neighbors)
+            "robots.count",
         ),
         (
             [

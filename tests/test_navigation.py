@@ -447,6 +447,7 @@ def test_grid_neighbours_equal_kdtree(seed, n, dist, kmax):
     nav = HRVONavigator(radius=0.01, v_max=1.0, dt=0.1, neighbor_distance=dist, max_neighbors=kmax)
     want_ptr, want_idx = nav._neighbors(cKDTree(p), p)
     k = -1 if kmax is None or kmax >= n - 1 else kmax
+    p.setflags(write=False)  # as the navigator passes them (one compiled signature)
     got_ptr, got_idx = grid_neighbors(p, math.inf if dist is None else dist, k, 0.0)
     if k == 0 or n < 2:
         assert len(got_idx) == 0 and len(want_idx) == 0
@@ -460,7 +461,13 @@ def test_grid_neighbours_equal_kdtree(seed, n, dist, kmax):
 def test_grid_pairs_equal_kdtree(seed, n, reach):
     rng = np.random.default_rng(seed)
     p = rng.uniform(0, rng.uniform(1.0, 30.0), (n, 2))
+    # arrays read-only, as the recorder passes them: writable ones would compile the kernels for
+    # a second signature, which tests/test_first_run.py checks no caller makes
+    p.setflags(write=False)
     grid = build_grid(p, rng.uniform(0.0, 2.0) * reach)
+    for part in grid:
+        if isinstance(part, np.ndarray):
+            part.setflags(write=False)
     pi, pj = pairs_within(p, reach, *grid)
     want = cKDTree(p).query_pairs(reach, output_type="ndarray")
     want = want[np.lexsort((want[:, 1], want[:, 0]))] if len(want) else want.reshape(0, 2)

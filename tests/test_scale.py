@@ -81,6 +81,7 @@ LENGTH_POWER: dict[str, Any] = {
     "navigation.max_neighbors": 0,
     "navigation.obstacle_horizon_s": 0,
     "navigation.robot_horizon_s": 0,
+    "navigation.unstick": None,
     "mission.iterations": 0,
     "mission.strategy": None,
     "mission.var_threshold": 0,
