@@ -3,7 +3,8 @@
 The suite runs in random order and split over processes (pytest-randomly, pytest-xdist), so a
 test that changes the process's shared state breaks whichever test happens to come next. Each
 test is checked, at its teardown, for the state that earlier failures came from: the signal
-dispositions (a Ctrl-C test needs Python's own SIGINT handler), the working directory, the
+dispositions and the main thread's blocked signals (a Ctrl-C test needs Python's own SIGINT
+handler, and SIGINT delivered), the working directory, the
 environment, the umask and ``tempfile``'s directory. A test that leaves one changed fails
 there, under its own name, instead of a later test failing for no visible reason.
 """
@@ -39,6 +40,7 @@ def _umask() -> int:
 def _shared_state() -> dict[str, Any]:
     return {
         "signal handlers": {s.name: signal.getsignal(s) for s in SIGNALS},
+        "blocked signals": sorted(signal.pthread_sigmask(signal.SIG_BLOCK, [])),
         "working directory": os.getcwd(),
         "environment": {k: v for k, v in os.environ.items() if k.startswith(WATCHED_VARIABLES)},
         "umask": _umask(),

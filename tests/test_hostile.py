@@ -233,13 +233,19 @@ def _sigint_on(
 
     def setup(ctx: Ctx) -> None:
         real = getattr(module, name)
+        handler = signal.getsignal(signal.SIGINT)
+        assert handler is signal.default_int_handler, f"SIGINT's handler is {handler!r}"
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        assert signal.SIGINT not in blocked, "SIGINT is blocked in the main thread"
 
         def fake(*args: Any, **kwargs: Any) -> Any:
             hit = when(*args, **kwargs)
             if hit and not after:
+                ctx.info["signalled"] = True
                 signal.raise_signal(signal.SIGINT)
             value = real(*args, **kwargs)
             if hit and after:
+                ctx.info["signalled"] = True
                 signal.raise_signal(signal.SIGINT)
             return value
 
@@ -1925,7 +1931,7 @@ def test_hostile(row: Row, tmp_path, capsys, monkeypatch, request):
         if row.stderr is None:
             assert lines == [], err
         else:
-            assert len(lines) == 1, f"expected one line on stderr, got {err!r}"
+            assert len(lines) == 1, f"expected one line on stderr, got {err!r} ({ctx.info})"
             assert re.search(row.stderr, lines[0]), lines[0]
             assert err.endswith(lines[0] + "\n"), f"the message is not the last line: {err!r}"
         assert status == row.status, err
