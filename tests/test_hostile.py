@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from fixtures.worlds import scenario1_moved
 
 import swarmcov
 import swarmcov.io
@@ -1517,24 +1518,7 @@ ROWS += [
 # ---------------------------------------------- issue 22: items 17, 19 and 20 (magnitudes, stalls)
 def _scenario1_at(s: float, t: float) -> str:
     """Scenario 1 with every length times ``s`` and every position plus ``t``, as TOML."""
-    base = swarmcov.load_scenario("scenario1")
-    w, f, r, nc = base.world, base.field, base.robots, base.navigation
-    return base.replace_keys(
-        {
-            "world.domain": [t + s * x for x in w.domain],
-            "world.spacing": s * w.spacing,
-            "world.obstacles": [[t + s * x, t + s * y, s * ro] for x, y, ro in w.obstacles],
-            "field.bumps": [[t + s * x, t + s * y, m] for x, y, m in f.bumps],
-            "field.scale": s * s * f.scale,
-            "estimation.scale": s * s * base.estimation.scale,
-            "robots.radius": s * r.radius,
-            "robots.clearance": s * r.clearance,
-            "robots.center": [t + s * 0.5, t + s * 0.5],
-            "navigation.v_max": s * nc.v_max,
-            "navigation.delta": s * nc.delta,
-            "navigation.w": s * nc.w,
-        }
-    ).to_toml()
+    return scenario1_moved(s, t).to_toml()
 
 
 def _far_run_moved(ctx: Ctx) -> None:

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from fixtures.worlds import scenario1_moved
 from scipy.spatial import cKDTree
 
 import swarmcov
@@ -26,25 +27,7 @@ SHIFTS = (0.0, 1e-6, 1e3, 1e6, 1e8)
 def scenario1(s: float, t: float) -> swarmcov.Config:
     """Scenario 1, two short iterations, every length times ``s`` (areas ``s**2``, speeds
     ``s``, times unchanged), then every position plus ``t`` in x and y."""
-    base = swarmcov.load_scenario("scenario1")
-    w, f, r, nc = base.world, base.field, base.robots, base.navigation
-    sets = {
-        "world.domain": [t + s * x for x in w.domain],
-        "world.spacing": s * w.spacing,
-        "world.obstacles": [[t + s * x, t + s * y, s * ro] for x, y, ro in w.obstacles],
-        "field.bumps": [[t + s * x, t + s * y, m] for x, y, m in f.bumps],
-        "field.scale": s * s * f.scale,
-        "estimation.scale": s * s * base.estimation.scale,
-        "robots.radius": s * r.radius,
-        "robots.clearance": s * r.clearance,
-        "robots.center": [t + s * 0.5, t + s * 0.5],
-        "navigation.v_max": s * nc.v_max,
-        "navigation.delta": s * nc.delta,
-        "navigation.w": s * nc.w,
-        "mission.iterations": 2,
-        "navigation.timeout": 1.5,
-    }
-    return base.replace_keys(sets)
+    return scenario1_moved(s, t).replace_keys({"mission.iterations": 2, "navigation.timeout": 1.5})
 
 
 def refused_by_the_bound(config: swarmcov.Config) -> bool:
