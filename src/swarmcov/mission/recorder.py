@@ -340,13 +340,13 @@ class Recorder:
             stalled = still & short & (near[k] > reach)
             # a deadlock: nobody moves anywhere, and robots short of their goals wait for each
             # other (another such within reach)
-            for a in np.flatnonzero(np.all(still, axis=1)):
-                waiting = np.flatnonzero(short[a])
+            for row in np.flatnonzero(np.all(still, axis=1)):
+                waiting = np.flatnonzero(short[row])
                 if len(waiting) >= 2:
-                    p = steps[k[a], waiting]
+                    p = steps[k[row], waiting]
                     d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
                     np.fill_diagonal(d, np.inf)
-                    stalled[a, waiting] |= d.min(axis=1) <= reach
+                    stalled[row, waiting] |= d.min(axis=1) <= reach
             count = int(np.count_nonzero(stalled))
             self.stalled_in_iteration += count
             self.stalled_steps += count
