@@ -234,8 +234,10 @@ def _sigint_on(
 
     def setup(ctx: Ctx) -> None:
         real = getattr(module, name)
-        handler = signal.getsignal(signal.SIGINT)
-        assert handler is signal.default_int_handler, f"SIGINT's handler is {handler!r}"
+        # Python's own handler for the row: a shell starts a background job (`pytest ... &`, or
+        # a script's `&` without job control) with SIGINT ignored, and Python keeps it ignored
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        ctx.cleanups.append(lambda: signal.signal(signal.SIGINT, previous))
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, [])
         assert signal.SIGINT not in blocked, "SIGINT is blocked in the main thread"
 
