@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-import swarmcov
 from swarmcov.navigation import (
     COMPILE_SECONDS,
     compile_kernels,
@@ -56,19 +55,32 @@ def test_kernels_cached_after_compile() -> None:
     assert NOTICE in compile_notice() and str(COMPILE_SECONDS) in compile_notice()
 
 
+_SIGNATURES_CHECK = """
+import swarmcov
+from swarmcov.navigation import _kernels as K
+config = swarmcov.apply_overrides(swarmcov.load_scenario("scenario1"), ["iterations=2"])
+swarmcov.run(config, seed=3)
+nav = swarmcov.navigation.HRVONavigator(radius=0.05, v_max=1.0, dt=0.1, domain=(0, 2, 0, 2))
+p = [[0.5, 0.5], [0.7, 0.5], [1.5, 1.5]]
+nav.step_reference(p, [[0, 0]] * 3, [[1, 0], [-1, 0], [0, 1]])
+compiled = [k for k in K._SIGNATURES if k.signatures]
+assert K.navigate_step in compiled and K.hrvo_select in compiled
+for kernel in compiled:
+    declared = K.kernel_signature(kernel)
+    got = [tuple(s) for s in kernel.signatures]
+    assert got == [declared], (kernel.py_func.__name__, got, declared)
+"""
+
+
 def test_each_kernel_compiled_for_its_declared_types_only() -> None:
     """A mission and the reference step (callers passing literal constants, read-only and
-    writable arrays) leave every kernel with exactly its declared signature."""
-    config = swarmcov.apply_overrides(swarmcov.load_scenario("scenario1"), ["iterations=2"])
-    swarmcov.run(config, seed=3)
-    nav = swarmcov.navigation.HRVONavigator(radius=0.05, v_max=1.0, dt=0.1, domain=(0, 2, 0, 2))
-    p = [[0.5, 0.5], [0.7, 0.5], [1.5, 1.5]]
-    nav.step_reference(p, [[0, 0]] * 3, [[1, 0], [-1, 0], [0, 1]])
-    compiled = [k for k in K._SIGNATURES if k.signatures]
-    assert K.navigate_step in compiled and K.hrvo_select in compiled
-    for kernel in compiled:
-        declared = K.kernel_signature(kernel)
-        assert [tuple(s) for s in kernel.signatures] == [declared], kernel.py_func.__name__
+    writable arrays) leave every kernel with exactly its declared signature. In a process of
+    its own: a test calling a kernel directly, with other arrays, adds signatures to it in the
+    process it runs in."""
+    done = subprocess.run(
+        [sys.executable, "-c", _SIGNATURES_CHECK], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
 
 
 def test_kernel_cached_is_false_for_unknown_types() -> None:
