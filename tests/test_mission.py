@@ -1,10 +1,10 @@
 """End-to-end missions: presets, reproducibility, the output contract."""
 
-import csv
 import json
 
 import numpy as np
 import pytest
+from fixtures.results import files_without_clock
 from scipy.linalg import cho_factor, cho_solve
 
 import swarmcov
@@ -36,26 +36,15 @@ def test_every_preset_runs_safely_and_reproducibly(name):
     assert len(result.measurements) == s["iterations"] * s["robots"]
 
 
-def _files_without_clock(result):
-    files = result.files()
-    summary = json.loads(files.pop("summary.json"))
-    summary.pop("wall_time_s")
-    rows = list(csv.DictReader(files.pop("metrics.csv").decode().splitlines()))
-    for row in rows:
-        for key in [k for k in row if k.startswith("t_")]:
-            row.pop(key)
-    return files, summary, rows
-
-
 def test_same_seed_same_bytes():
     config = _short("scenario1")
-    a = _files_without_clock(swarmcov.run(config, seed=7))
-    b = _files_without_clock(swarmcov.run(config, seed=7))
+    a = files_without_clock(swarmcov.run(config, seed=7))
+    b = files_without_clock(swarmcov.run(config, seed=7))
     assert a[0].keys() == b[0].keys()
     for name in a[0]:
         assert a[0][name] == b[0][name], name
     assert a[1] == b[1] and a[2] == b[2]
-    c = _files_without_clock(swarmcov.run(config, seed=8))
+    c = files_without_clock(swarmcov.run(config, seed=8))
     assert c[0]["measurements.csv"] != a[0]["measurements.csv"]
 
 
@@ -72,7 +61,7 @@ def test_same_bytes_whatever_the_blas_threads():
     runs = []
     for threads in (1, 2):
         with threadpool_limits(limits=threads, user_api="blas"):
-            runs.append(_files_without_clock(swarmcov.run(config, seed=0)))
+            runs.append(files_without_clock(swarmcov.run(config, seed=0)))
     (fa, sa, ra), (fb, sb, rb) = runs
     assert fa.keys() == fb.keys()
     for name in fa:
@@ -257,7 +246,7 @@ def _plain():
     """The uninterrupted run's files and its generator's state at the end (made once)."""
     if not _PLAIN:
         mission = _stepped(apply_overrides(load_scenario("scenario1"), STEP_CONFIG))
-        _PLAIN["files"] = _files_without_clock(mission.result())
+        _PLAIN["files"] = files_without_clock(mission.result())
         _PLAIN["rng"] = mission.rng.bit_generator.state
     return _PLAIN
 
@@ -272,7 +261,7 @@ def test_an_interrupted_step_is_rolled_back(stage):
     after = stage in ("sensing", "estimator-add")  # what it did is there, then Ctrl-C
     mission = _stepped(config, interrupt=(owner, method, nth, after))
     again = mission.result()
-    a, b = _plain()["files"], _files_without_clock(again)
+    a, b = _plain()["files"], files_without_clock(again)
     assert a[0].keys() == b[0].keys()
     for name in a[0]:
         assert a[0][name] == b[0][name], name

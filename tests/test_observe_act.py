@@ -6,11 +6,9 @@ decision is refused before any work, naming what is wrong."""
 
 from __future__ import annotations
 
-import csv
-import json
-
 import numpy as np
 import pytest
+from fixtures.results import files_without_clock
 
 import swarmcov
 import swarmcov.mission  # (threadpoolctl sets KMP_DUPLICATE_LIB_OK when the mission loads it)
@@ -23,18 +21,6 @@ FAST = ["iterations=3", "navigation.timeout=2.0", "sensing.every_steps=5"]
 
 def _config(*extra: str) -> swarmcov.Config:
     return apply_overrides(load_scenario("scenario1"), [*FAST, *extra])
-
-
-def _files(result) -> tuple[dict, dict, list]:
-    """The run's files, the wall-time fields aside."""
-    files = result.files()
-    summary = json.loads(files.pop("summary.json"))
-    summary.pop("wall_time_s")
-    rows = list(csv.DictReader(files.pop("metrics.csv").decode().splitlines()))
-    for row in rows:
-        for key in [k for k in row if k.startswith("t_")]:
-            row.pop(key)
-    return files, summary, rows
 
 
 def _by_halves(mission: swarmcov.Mission, decide=None) -> list[dict]:
@@ -71,7 +57,7 @@ def test_the_halves_with_the_controller_give_the_bytes_of_run(extra):
     mission = swarmcov.Mission(config, seed=4)
     rows = _by_halves(mission)
     assert [r["iteration"] for r in rows] == list(range(1, len(rows) + 1))
-    _same(_files(plain), _files(mission.result()))
+    _same(files_without_clock(plain), files_without_clock(mission.result()))
     if extra:  # the threshold was met at a measurement: that iteration ran without a decision
         assert plain.reached_variance_threshold and len(rows) < 50
 
@@ -136,7 +122,7 @@ def test_the_halves_with_outside_goals_equal_a_controller_giving_them():
         stepped.step()
     halves = swarmcov.Mission(_config(), seed=2)
     _by_halves(halves, lambda o: goals[o.iteration - 1])
-    _same(_files(stepped.result()), _files(halves.result()))
+    _same(files_without_clock(stepped.result()), files_without_clock(halves.result()))
 
 
 # ---------------------------------------------------------------------------- wrong calls
@@ -194,7 +180,7 @@ BAD_DECISIONS = {
 def test_a_refused_decision_changes_nothing():
     """Every bad decision is refused, naming what is wrong; the mission then runs on as if it
     had never been given one."""
-    plain = _files(swarmcov.run(_config(), seed=3))
+    plain = files_without_clock(swarmcov.run(_config(), seed=3))
     mission = swarmcov.Mission(_config(), seed=3)
     while not mission.done:
         o = mission.observe()
@@ -203,7 +189,7 @@ def test_a_refused_decision_changes_nothing():
                 mission.act(decision)
         assert mission.decision_needed
         mission.act(mission.controller.decide(o, mission.rng))
-    _same(plain, _files(mission.result()))
+    _same(plain, files_without_clock(mission.result()))
 
 
 # ---------------------------------------------------------------------------- all or nothing
@@ -246,7 +232,7 @@ def test_an_interrupted_half_is_rolled_back(stage):
     never interrupted, and the generator where it left it."""
     owner, method, nth, half = HALF_STAGES[stage]
     plain_mission = swarmcov.Mission(_config(), seed=2)
-    plain = _files(plain_mission.run())
+    plain = files_without_clock(plain_mission.run())
     mission = swarmcov.Mission(_config(), seed=2)
     calls = _interrupt_once(mission, owner, method, nth)
     while not mission.done:
@@ -264,7 +250,7 @@ def test_an_interrupted_half_is_rolled_back(stage):
             assert mission.state.iteration == 1
             mission.act(decision)
     assert calls["raised"]
-    _same(plain, _files(mission.result()))
+    _same(plain, files_without_clock(mission.result()))
     assert mission.rng.bit_generator.state == plain_mission.rng.bit_generator.state
 
 
