@@ -26,6 +26,8 @@ def clean_registry():
 
 def test_three_examples_are_documented() -> None:
     assert len(STAGES) == 3 and len(OBSERVE_ACT) == 1
+    for block, (kind, name) in zip(STAGES, REGISTERED, strict=True):
+        assert f'check_stage("{kind}", "{name}")' in block  # each checks its stage
 
 
 @pytest.mark.parametrize("index", range(len(STAGES)))

@@ -33,14 +33,15 @@ __all__ = ["KINDS", "Entry", "available", "get", "register", "unregister"]
 KINDS: dict[str, str] = {
     "field": "factory(config, world) -> Field: values(points (q, 2)) -> (q,)",
     "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng) -> Measurements",
-    "estimator": "factory(config, world) -> Estimator: add, grid_mean_variance, predict",
+    "estimator": "factory(config, world) -> Estimator: attach_grid, add, grid_mean_variance",
     "partition": "factory(config, world, planner) -> Partition: split(...) -> Cells",
     "controller": "factory(config, world, planner) -> Controller: decide(observation, rng)",
-    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of",
+    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of, "
+    "geodesic_to_cells",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
 }
-"""The pluggable kinds and the shape of their factories."""
+"""The pluggable kinds and the shape of their factories (the protocols: :mod:`swarmcov.protocols`)."""
 
 ENTRY_POINT_GROUP = "swarmcov.plugins"
 

@@ -18,10 +18,11 @@ Shapes: positions ``(n, 2)``; measurements ``points (q, 2)``, ``values (q,)``, `
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import NamedTuple
 
 import numpy as np
 
+from .protocols import Sensor
 from .world import World
 
 __all__ = ["FootprintSensor", "Measurements", "PointSensor", "Sensor"]
@@ -34,14 +35,6 @@ class Measurements(NamedTuple):
     points: np.ndarray
     values: np.ndarray
     robots: np.ndarray
-
-
-@runtime_checkable
-class Sensor(Protocol):
-    """``measure(positions (n, 2), rng) -> Measurements``; noise comes from ``rng`` (the
-    mission's one generator)."""
-
-    def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements: ...
 
 
 def _noise(noise_variance: float) -> float:

@@ -9,10 +9,9 @@ is given (they are read-only views of the mission's state).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
-
 import numpy as np
 
+from ..protocols import Controller
 from ..world import World
 
 __all__ = ["Controller", "Decision", "Observation"]
@@ -69,10 +68,3 @@ class Decision:
 
     goals: np.ndarray
     explore: np.ndarray
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """``decide(observation, rng) -> Decision``."""
-
-    def decide(self, observation: Observation, rng: np.random.Generator) -> Decision: ...

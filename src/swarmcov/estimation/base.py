@@ -1,4 +1,5 @@
-"""Shared pieces of the estimators: kernels, input checks, the protocol, the BLAS pin.
+"""Shared pieces of the estimators: kernels, input checks, the BLAS pin (and the protocol,
+:class:`swarmcov.protocols.Estimator`, re-exported).
 
 The prior is a zero-mean Gaussian Process with unit prior variance ``k(x, x) = 1``
 (:data:`PRIOR_VARIANCE`) and one of the kernels in :data:`KERNELS`. :func:`kernel_matrix`
@@ -21,13 +22,14 @@ from __future__ import annotations
 import functools
 import threading
 from collections.abc import Callable
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy.spatial.distance import cdist
 from threadpoolctl import ThreadpoolController
 
 from ..errors import ConfigError
+from ..protocols import Estimator
 
 __all__ = [
     "CHUNK_ELEMENTS",
@@ -180,25 +182,3 @@ def one_blas_thread(method: _F) -> _F:
             _exit_pin()
 
     return pinned  # type: ignore[return-value]
-
-
-# ---------------------------------------------------------------------------- protocol
-@runtime_checkable
-class Estimator(Protocol):
-    """What the mission needs from an estimator of the sensory function.
-
-    ``add`` takes measurements ``points`` ``(m, 2)`` with ``values`` ``(m,)``; ``predict`` returns
-    posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``. ``attach_grid`` fixes a grid
-    ``(q, 2)`` whose posterior ``grid_mean_variance`` keeps up to date as data arrive.
-    """
-
-    @property
-    def n_points(self) -> int: ...
-
-    def add(self, points: np.ndarray, values: np.ndarray) -> None: ...
-
-    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def attach_grid(self, grid: np.ndarray) -> None: ...
-
-    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]: ...

@@ -13,27 +13,16 @@ paper's does.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ..protocols import Strategy
 
 if TYPE_CHECKING:
     from .state import MissionState
 
 __all__ = ["AllArrived", "MajorityArrived", "STRATEGY_NUMBERS", "Strategy"]
-
-
-@runtime_checkable
-class Strategy(Protocol):
-    """``keeps_decisions``: robots not at their goal keep their decision at the next iteration.
-    ``iteration_over(arrived (n,) bool, step) -> bool`` after every navigation step (``step``:
-    1-based within the iteration); ``mission_over(state) -> bool`` between iterations."""
-
-    keeps_decisions: bool
-
-    def iteration_over(self, arrived: np.ndarray, step: int) -> bool: ...
-
-    def mission_over(self, state: MissionState) -> bool: ...
 
 
 class AllArrived:
