@@ -15,7 +15,8 @@ per ``N ln N`` (constant for ``N log N`` growth).
 
 ``--scenario blocks``: RVO2's Blocks example (:func:`swarmcov.navigation.blocks_spec`: 100 robots
 in the four corners crossing to the opposite ones around four square obstacles), both sides from
-the same starts with the same preferred velocities (no random perturbation), pyrvo with the
+the same starts with the same preferred velocities (no random perturbation; ours turned to the
+right for a few steps when a robot is held, as ``swarmcov navigate`` does), pyrvo with the
 example's parameters (time horizons 5 and 5, the obstacles' vertices counter-clockwise as in
 ``Blocks.cc``). Reported for each: median step time, the robots within the goal radius (20) at
 the end, the minimum clearance to other robots and to the obstacles (recomputed with shapely;
@@ -49,6 +50,7 @@ from threadpoolctl import threadpool_limits
 
 from swarmcov.mission.recorder import ISOLATION_RADII, STALL_FRACTION, STALL_WINDOW
 from swarmcov.navigation import BLOCKS, blocks_spec, circle_spec, preferred_velocities, simulate
+from swarmcov.navigation.simulate import Sidestep
 
 DEFAULT_SIZES = (8, 16, 32, 64, 128, 250)
 TIME_HORIZON = 10.0
@@ -134,12 +136,18 @@ class _Ours:
         self.spec, self.nav = spec, spec.navigator()
         self.pos = np.array(spec.starts, dtype=float)
         self.vel = np.zeros_like(self.pos)
+        # the deadlock breaker of ``swarmcov navigate`` (navigation.unstick), outside the timing
+        self.sidestep = Sidestep(spec, self.pos) if spec.unstick else None
 
     def step(self, pref):
+        if self.sidestep is not None:
+            pref = self.sidestep.preferred(pref)
         t0 = time.perf_counter()
         self.vel = self.nav.step(self.pos, self.vel, pref)
         elapsed = time.perf_counter() - t0
         self.pos = self.pos + self.spec.dt * self.vel
+        if self.sidestep is not None:
+            self.sidestep.stepped(self.pos)
         return elapsed
 
 

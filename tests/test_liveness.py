@@ -38,7 +38,7 @@ def stalled_steps(spec: NavigationSpec, positions: np.ndarray) -> int:
     return int(np.count_nonzero((moved < limit) & away & alone))
 
 
-def wedge(horizon: float | None) -> NavigationSpec:
+def wedge(horizon: float | None, unstick: bool = True) -> NavigationSpec:
     """Scenario 3's corner pocket: a goal 0.03 below the top wall (the robot's radius plus
     clearance) just before the obstacle (0.85, 0.8, 0.15), whose inflated disc meets the line
     along the wall 0.0008 past the goal; the robot comes along the wall."""
@@ -57,6 +57,7 @@ def wedge(horizon: float | None) -> NavigationSpec:
         preferred="proportional",
         k_prop=3.0,
         time_horizon_obstacles=horizon,
+        unstick=unstick,
     )
 
 
@@ -72,10 +73,19 @@ def test_goal_between_an_obstacle_and_the_wall_is_reached():
 
 
 def test_unlimited_horizon_stalls_in_the_wedge():
-    """The paper's reading (every future collision counts) keeps the robot short of the goal."""
-    res = simulate(wedge(None))
+    """The paper's reading (every future collision counts) keeps the robot short of the goal:
+    the navigator alone, without the run's deadlock breaker."""
+    res = simulate(wedge(None, unstick=False))
     assert not res.all_arrived
     assert stalled_steps(res.spec, res.positions) > 0
+
+
+def test_sidestep_frees_the_wedge_of_the_unlimited_horizon():
+    """The run's deadlock breaker (``navigation.unstick``) turns the held robot to its right,
+    away from the wall, and it then reaches the goal, clear of the obstacle and the wall."""
+    res = simulate(wedge(None))
+    assert res.all_arrived
+    assert res.min_obstacle_clearance >= 0.0
 
 
 @pytest.mark.parametrize("horizon", [1.0, None])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -32,6 +33,7 @@ from swarmcov.navigation import (
     simulate,
 )
 from swarmcov.navigation._kernels import build_grid, grid_neighbors, pairs_within
+from swarmcov.navigation.simulate import Sidestep
 from swarmcov.world import World
 
 # Allowed rounding below a hard constraint (positions are O(1)-O(100)).
@@ -855,3 +857,84 @@ def test_toml_polygons(tmp_path):
     path.write_text(bad)
     with pytest.raises(ConfigError, match="world.polygons"):
         load_navigation(path)
+
+
+# ---- the run's deadlock breaker (navigation.unstick, Sidestep)
+
+#: Two deadlocks along the left face (x = 10) of Blocks' lower-right block: robots going to
+#: the lower-right corner pressed against the face meet robots going to the upper-right one.
+#: ``five`` is where 5 of the 100 robots of ``blocks`` stopped for good when the kernels were
+#: compiled for a generic x86-64 CPU (``NUMBA_CPU_NAME=generic``), rounded.
+HEAD_ON = {
+    "pair": ([[8.0, -21.0], [8.0, -25.01]], [[75.0, -75.0], [75.0, 75.0]]),
+    "five": (
+        [[8.0, -20.93], [8.0, -28.93], [4.87, -18.42], [8.0, -24.93], [4.27, -22.39]],
+        [[75.0, -75.0], [75.0, 75.0], [75.0, -75.0], [75.0, -75.0], [75.0, 75.0]],
+    ),
+}
+
+
+def head_on(name: str, unstick: bool) -> NavigationSpec:
+    starts, goals = HEAD_ON[name]
+    return NavigationSpec(
+        starts=starts,
+        goals=goals,
+        polygons=[np.array(b) for b in BLOCKS],
+        radius=2.0,
+        goal_radius=20.0,
+        max_steps=1500,
+        time_horizon_obstacles=1.0,
+        neighbor_distance=15.0,
+        max_neighbors=10,
+        unstick=unstick,
+    )
+
+
+@pytest.mark.parametrize("name", sorted(HEAD_ON))
+def test_head_on_along_a_wall_is_a_deadlock_of_the_navigator(name):
+    """Without the breaker the robots stay where they are: each one's admissible velocities are
+    the quarter plane away from the wall and from the robot ahead, whose point nearest to its
+    preferred velocity (into the wall and forward) is zero."""
+    res = simulate(head_on(name, unstick=False))
+    assert not res.all_arrived
+    # over the last 500 steps no robot moves 1% of the way its preferred speed would take it
+    moved = np.linalg.norm(res.positions[-1] - res.positions[-501], axis=1)
+    assert np.all(moved < 0.01 * res.spec.v_pref * res.spec.dt * 500)
+    assert res.min_robot_clearance >= -1e-9 and res.min_obstacle_clearance >= -1e-9
+
+
+@pytest.mark.parametrize("name", sorted(HEAD_ON))
+def test_sidestep_clears_the_head_on_deadlock(name):
+    res = simulate(head_on(name, unstick=True))
+    assert res.all_arrived
+    assert res.min_robot_clearance >= -1e-9 and res.min_obstacle_clearance >= -1e-9
+    p = res.positions.reshape(-1, 2)
+    assert polygon_clearance(p, res.spec.geometry).min() - res.spec.radius >= -1e-9
+
+
+def test_sidestep_turns_the_held_robots_to_their_right():
+    """Held: short of the goal and moved less than a tenth of its preferred way over the last
+    ``CHECK_STEPS`` steps; a held robot's preferred velocity (x, y) becomes (y, -x)."""
+    spec = head_on("pair", unstick=True)
+    start = np.array(spec.starts)
+    side = Sidestep(spec, start)
+    pref = preferred_velocities(spec, start)
+    moved = start.copy()
+    moved[1] += 0.5 * spec.v_pref * spec.dt * Sidestep.CHECK_STEPS * np.array([0.0, 1.0])
+    for _ in range(Sidestep.CHECK_STEPS):
+        np.testing.assert_array_equal(side.preferred(pref), pref)  # nobody held yet
+        side.stepped(moved)
+    np.testing.assert_array_equal(side.turned, [True, False])  # robot 1 moved half its way
+    out = side.preferred(pref)
+    np.testing.assert_array_equal(out[0], [pref[0, 1], -pref[0, 0]])
+    np.testing.assert_array_equal(out[1], pref[1])
+    assert pref[0, 0] * out[0, 1] - pref[0, 1] * out[0, 0] < 0  # clockwise
+
+
+def test_sidestep_changes_no_run_without_a_held_robot():
+    """8 robots on a circle cross its centre without anyone held: the same trajectories with
+    and without the breaker, bit for bit."""
+    on = simulate(circle_spec(robots=8, circle_radius=20.0))
+    off = simulate(dataclasses.replace(circle_spec(robots=8, circle_radius=20.0), unstick=False))
+    np.testing.assert_array_equal(on.positions, off.positions)
+    assert on.all_arrived

@@ -16,8 +16,10 @@ wide between them; radius 2, clearance 0, preferred speed 1 toward the goal, max
 unbounded domain; step cap 4 times the longest straight-line time. The example's time horizons
 (5 s for agents and obstacles) belong to ORCA; here robots count every future collision (the
 paper's HRVO) and obstacles those within 1 s (``navigation.obstacle_horizon_s``'s default). RVO2
-perturbs the preferred velocities at random to break symmetries; this preset does not (the runs
-are deterministic). ``robots`` must be ``4 k^2`` (``k x k`` lattices, default 100).
+perturbs the preferred velocities at random to break symmetries; this preset does not: a robot
+held short of its goal turns its preferred velocity to its right for a few steps
+(:class:`~swarmcov.navigation.simulate.Sidestep`, ``navigation.unstick``, on for every run), so
+the runs are deterministic. ``robots`` must be ``4 k^2`` (``k x k`` lattices, default 100).
 """
 
 from __future__ import annotations

@@ -66,6 +66,7 @@ class NavigationTable(Section):
     w: NonNegativeFloat = 1.0
     time_horizon: PositiveFloat | None = None
     time_horizon_obstacles: PositiveFloat | None = None
+    unstick: bool = True
 
 
 class WorldTable(Section):

@@ -26,6 +26,7 @@ Every key is optional except ``robots.starts`` and ``robots.goals``; an unknown 
     w = 1.0
     time_horizon = 0.5                  # omit: every future collision counts (paper)
     time_horizon_obstacles = 0.5        # omit: likewise for obstacles
+    unstick = true                      # a held robot sidesteps (see Sidestep)
 
     [world]
     domain = [0.0, 1.0, 0.0, 1.0]       # omit for unbounded
@@ -59,6 +60,7 @@ __all__ = [
     "PREFERRED_RULES",
     "NavigationResult",
     "NavigationSpec",
+    "Sidestep",
     "load_navigation",
     "preferred_velocities",
     "simulate",
@@ -95,6 +97,7 @@ class NavigationSpec:
     w: float = 1.0
     time_horizon: float | None = None
     time_horizon_obstacles: float | None = None
+    unstick: bool = True
     name: str = "custom"
 
     def __post_init__(self) -> None:
@@ -218,6 +221,7 @@ class NavigationSpec:
             "w": self.w,
             "time_horizon": self.time_horizon,
             "time_horizon_obstacles": self.time_horizon_obstacles,
+            "unstick": self.unstick,
         }
 
 
@@ -241,6 +245,59 @@ def preferred_velocities(spec: NavigationSpec, positions: np.ndarray) -> np.ndar
     return v
 
 
+class Sidestep:
+    """The deadlock breaker of a navigation run (``navigation.unstick``, on by default).
+
+    Every :data:`CHECK_STEPS` steps, a robot short of its goal (farther than ``goal_radius``)
+    that moved less than :data:`HELD_FRACTION` of the way its preferred velocity (toward its
+    goal, now) would have taken it over those steps is held;
+    for the next :data:`CHECK_STEPS` steps its preferred velocity is turned 90 degrees clockwise
+    (to its right), and then toward its goal again.
+
+    Without it, straight-to-goal preferred velocities meet two deadlocks HRVO cannot leave: a
+    robot pressed against a wall square to its goal direction (no tangential component to slide
+    along), and two robots meeting head on along a wall (each one's admissible velocities are
+    the quarter plane away from the other and from the wall, whose point nearest to its
+    preferred velocity is zero). Which runs meet them depends on the last bits of the
+    arithmetic, so on the CPU: RVO2's examples perturb the preferred velocities at random for the
+    same reason. Turning to the right is deterministic and breaks both: the robot slides along
+    the wall, and of two robots head on each yields to its own right, so they pass. A robot that
+    moves is never turned, so runs without a deadlock are unchanged.
+    """
+
+    #: Steps between two checks, and the length of a turn.
+    CHECK_STEPS = 5
+    #: A robot is held when it moved less than this fraction of its preferred speed's way.
+    HELD_FRACTION = 0.1
+
+    def __init__(self, spec: NavigationSpec, positions: np.ndarray) -> None:
+        self.spec = spec
+        self.mark = np.array(positions, dtype=float)
+        self.turned = np.zeros(len(self.mark), dtype=bool)
+        self.steps = 0
+
+    def preferred(self, preferred: np.ndarray) -> np.ndarray:
+        """``preferred`` with the held robots' velocities turned to their right."""
+        if not self.turned.any():
+            return preferred
+        out = preferred.copy()
+        out[self.turned, 0] = preferred[self.turned, 1]
+        out[self.turned, 1] = -preferred[self.turned, 0]
+        return out
+
+    def stepped(self, positions: np.ndarray) -> None:
+        """Count a step taken to ``positions``; every :data:`CHECK_STEPS` steps, find the held."""
+        self.steps += 1
+        if self.steps % self.CHECK_STEPS:
+            return
+        spec = self.spec
+        moved = np.linalg.norm(positions - self.mark, axis=1)
+        away = np.linalg.norm(positions - spec.goals, axis=1) > spec.goal_radius
+        speed = np.linalg.norm(preferred_velocities(spec, positions), axis=1)
+        self.turned = away & (moved < self.HELD_FRACTION * speed * spec.dt * self.CHECK_STEPS)
+        self.mark = np.array(positions, dtype=float)
+
+
 _TOML_KEYS = {
     "robots": {"starts", "goals", "radius", "clearance", "v_pref", "v_max"},
     "navigation": {
@@ -254,6 +311,7 @@ _TOML_KEYS = {
         "w",
         "time_horizon",
         "time_horizon_obstacles",
+        "unstick",
     },
     "world": {"domain", "obstacles", "polygons"},
 }
@@ -390,13 +448,18 @@ def simulate(
     record(pos)
     t_start = time.perf_counter()
     done = arrived(pos)
+    sidestep = Sidestep(spec, pos) if spec.unstick else None
     while not done and len(frames) <= spec.max_steps:
         pref = preferred_velocities(spec, pos)
+        if sidestep is not None:
+            pref = sidestep.preferred(pref)
         t0 = time.perf_counter()
         vel = nav.step(pos, vel, pref)
         step_s.append(time.perf_counter() - t0)
         fallbacks += nav.fallback_count_
         pos = pos + spec.dt * vel
+        if sidestep is not None:
+            sidestep.stepped(pos)
         frames.append(pos)
         record(pos)
         done = arrived(pos)
