@@ -11,22 +11,39 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, Matern
 from threadpoolctl import ThreadpoolController, threadpool_limits
 
+from swarmcov import registry
 from swarmcov.errors import ConfigError
 from swarmcov.estimation import (
-    ESTIMATORS,
     KERNELS,
     AutoGaussianProcess,
     CellGaussianProcess,
     Estimator,
     GaussianProcess,
+    GridGaussianProcess,
     exact_limit,
     kernel_matrix,
-    make_estimator,
 )
 from swarmcov.world import World
 
 SCALE = 0.04
 NOISE = 0.01
+
+#: The built-in estimators' classes, by the names they are registered under.
+ESTIMATORS = {
+    "exact": GaussianProcess,
+    "cells": CellGaussianProcess,
+    "auto": AutoGaussianProcess,
+    "grid": GridGaussianProcess,
+}
+
+
+def make_estimator(name, **kwargs):
+    """The built-in estimator registered as ``name``, built from its class with ``kwargs``."""
+    return ESTIMATORS[name](**kwargs)
+
+
+def test_the_registry_lists_the_built_in_estimators():
+    assert registry.available("estimator")[: len(ESTIMATORS)] == tuple(ESTIMATORS)
 
 
 def field(x: np.ndarray) -> np.ndarray:
@@ -385,7 +402,7 @@ def test_bad_data_raises_and_keeps_state(points, values, needle):
 
 def test_unknown_estimator_lists_allowed_names():
     with pytest.raises(ConfigError, match="estimation.method") as err:
-        make_estimator("sparse")
+        registry.get("estimator", "sparse", key="estimation.method")
     for name in ESTIMATORS:
         assert repr(name) in str(err.value)
 

@@ -12,6 +12,7 @@ from sklearn.gaussian_process.kernels import RBF
 from threadpoolctl import threadpool_limits
 
 import swarmcov
+from swarmcov import registry
 from swarmcov.errors import ConfigError
 from swarmcov.estimation import (
     CellGaussianProcess,
@@ -19,7 +20,6 @@ from swarmcov.estimation import (
     GaussianProcess,
     GridGaussianProcess,
     kernel_matrix,
-    make_estimator,
 )
 from swarmcov.estimation.weights import DENSE_MAX_CELLS, DenseBasis, StaircaseBasis
 from swarmcov.world import World
@@ -300,7 +300,9 @@ def test_bad_tol_is_a_config_error():
     for tol in (0.0, -1.0, float("nan"), True):
         with pytest.raises(ConfigError, match="estimation.tol"):
             GridGaussianProcess(tol=tol)
-    assert make_estimator("grid").tol == GridGaussianProcess().tol
+    config = swarmcov.Config().replace_key("estimation.method", "grid")
+    built = registry.get("estimator", "grid").factory(config, World())
+    assert built.tol == GridGaussianProcess().tol
 
 
 def test_a_footprint_mission_with_the_grid_estimator():

@@ -14,10 +14,10 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 import swarmcov
+from swarmcov import registry
 from swarmcov.errors import ConfigError
 from swarmcov.navigation import (
     BLOCKS,
-    NAVIGATORS,
     HRVONavigator,
     NavigationSpec,
     Navigator,
@@ -26,7 +26,6 @@ from swarmcov.navigation import (
     geometry_segments,
     hrvo_cone,
     load_navigation,
-    make_navigator,
     obstacle_segments,
     preferred_velocities,
     simulate,
@@ -57,16 +56,18 @@ def clearances(p, radius, obstacles, domain):
 
 # --------------------------------------------------------------------------- registry
 def test_registry_builds_conforming_navigators():
-    for name in NAVIGATORS:
-        nav = make_navigator(name, radius=0.1, v_max=1.0, dt=0.1)
+    config = swarmcov.Config(world={"domain": [-1.0, 2.0, -1.0, 1.0], "spacing": 0.05})
+    world = World.from_config(config.world)
+    for name in registry.available("navigator"):
+        nav = registry.get("navigator", name).factory(config, world)
         assert isinstance(nav, Navigator)
         out = nav.step(np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2)), np.zeros((2, 2)))
         assert out.shape == (2, 2)
 
 
 def test_unknown_navigator_lists_allowed_names():
-    with pytest.raises(ConfigError, match="hrvo"):
-        make_navigator("nope", radius=1.0, v_max=1.0, dt=0.1)
+    with pytest.raises(ConfigError, match="navigation.navigator: must be one of 'hrvo'"):
+        swarmcov.Config(navigation={"navigator": "nope"})
 
 
 # --------------------------------------------------------------------------- geometry

@@ -2,9 +2,12 @@
 
 import json
 import os
+import pickle
 import platform
 import re
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +27,12 @@ from swarmcov.record import (
     result_differences,
     results_equal,
     schema,
+    writer,
 )
 from swarmcov.record.provenance import collect
 from swarmcov.record.reader import read_npz, read_table
 from swarmcov.scenarios import load_scenario
+from swarmcov.viz import snapshot_png
 
 # the fixture runs of every BLAS configuration (tests/test_engine_fixtures.py)
 FIXTURES = sorted(
@@ -105,6 +110,30 @@ def test_saving_the_loaded_result_gives_the_same_bytes(result, run_dir, tmp_path
     assert {schema.HISTORY, schema.PROVENANCE, schema.SNAPSHOT} <= set(names)
     for name in names:
         assert (again / name).read_bytes() == (run_dir / name).read_bytes(), name
+
+
+def test_the_writer_writes_the_snapshot_it_is_given_and_draws_nothing(result, tmp_path):
+    files = writer.run_files(result, snapshot=b"picture")
+    assert files[schema.SNAPSHOT] == b"picture"
+    assert schema.SNAPSHOT not in writer.run_files(result)
+    assert result.files()[schema.SNAPSHOT] == snapshot_png(result)  # drawn when asked for
+    # the writer module never loads the figures: a run written with a snapshot's bytes, in a
+    # process of its own, imports neither swarmcov.viz nor matplotlib
+    code = (
+        "import sys, pickle; from swarmcov.record import writer; "
+        f"r = pickle.load(open({str(tmp_path / 'r.pkl')!r}, 'rb')); "
+        "writer.save(r, sys.argv[1], snapshot=b'png'); "
+        "print(sorted(m for m in sys.modules if m.startswith(('matplotlib', 'swarmcov.viz'))))"
+    )
+    (tmp_path / "r.pkl").write_bytes(pickle.dumps(result))
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == "[]"
+    assert (tmp_path / "run" / schema.SNAPSHOT).read_bytes() == b"png"
 
 
 def test_differences_are_named(result):

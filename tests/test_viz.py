@@ -5,11 +5,10 @@ import pytest
 from PIL import Image
 
 import swarmcov
-from swarmcov import load_run, partition
+from swarmcov import load_run, partition, registry
 from swarmcov.cli import main
 from swarmcov.config import apply_overrides
 from swarmcov.errors import ConfigError
-from swarmcov.estimation import make_estimator
 from swarmcov.record import Result
 from swarmcov.scenarios import load_scenario
 from swarmcov.viz import FIGURE3, RunData, animate_run, plot_run, snapshot
@@ -98,13 +97,8 @@ def _refit(result):
     """The posterior of every iteration ``(iterations, ny, nx)`` float64, refitted from
     measurements.csv: each iteration's start measurements (the first ``n`` rows of the
     iteration), after the previous iterations' measurements (an independent reference)."""
-    est = result.config.estimation
-    gp = make_estimator(
-        est.method,
-        kernel=est.kernel,
-        scale=est.scale,
-        noise_variance=result.config.model_noise_variance,
-    )
+    entry = registry.get("estimator", result.config.estimation.method)
+    gp = entry.factory(result.config, result.world)
     gp.attach_grid(result.world.centres)
     n, it, m = result.positions.shape[1], result.measurements[:, 0], result.measurements
     means, variances = [], []

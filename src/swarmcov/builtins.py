@@ -11,9 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from .field import factories as fields
 from .registry import register
 
-__all__: list[str] = []
+__all__ = ["BUILTINS"]
 
 
 def _bumps(config: Any, world: Any) -> Any:
@@ -42,12 +43,12 @@ def _footprint_sensor(config: Any, world: Any, field: Any) -> Any:
     )
 
 
-def _estimator(method: str):
+def _estimator(cls_name: str):
     def factory(config: Any, world: Any) -> Any:
-        from .estimation import ESTIMATORS
+        from . import estimation
 
         e = config.estimation
-        return ESTIMATORS[method](
+        return getattr(estimation, cls_name)(
             kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance
         )
 
@@ -164,103 +165,118 @@ def _strategy(cls_name: str):
     return factory
 
 
-def _register_baselines() -> None:
-    """The baseline controllers of ``swarmcov benchmark`` and the ``replan`` strategy."""
-    from . import controllers as c
+def _params(module: str, name: str) -> Any:
+    from importlib import import_module
 
-    baselines = (
-        (
-            "clairvoyant",
-            _baseline("Clairvoyant", "clairvoyant"),
-            c.ClairvoyantParams,
-            "Lloyd on the true field",
-        ),
-        ("lloyd", _baseline("Lloyd", "lloyd"), c.LloydParams, "Lloyd on the posterior mean"),
-        (
-            "todescato2017",
-            _todescato2017,
-            c.Todescato2017Params,
-            "explore with probability MV_i^2",
-        ),
-        ("ucb", _baseline("UCB", "ucb"), c.UCBParams, "Lloyd on mean + beta * std"),
-        (
-            "explore_then_exploit",
-            _baseline("ExploreThenExploit", "explore_then_exploit"),
-            c.ExploreThenExploitParams,
-            "max-variance exploration, then Lloyd",
-        ),
-        (
-            "centralized_cvt",
-            _baseline("CentralizedCVT", "centralized_cvt"),
-            c.CentralizedCVTParams,
-            "Lloyd on the map sensed so far",
-        ),
-    )
-    for name, factory, params, description in baselines:
-        register("controller", name, factory, params=params, description=description)
-    from .mission.replan import ReplanParams
-
-    register(
-        "strategy",
-        "replan",
-        _replan,
-        params=ReplanParams,
-        description="end each navigation phase after mission.replan_every_steps steps (20)",
-    )
+    return getattr(import_module(module, __package__), name)
 
 
-def _register_all() -> None:
-    from .controllers.prabowo2019 import Prabowo2019Params
-
-    register("field", "bumps", _bumps, description="sum of the paper's Gaussian bumps")
-    register("sensor", "point", _point_sensor, description="one noisy sample per point")
-    register("sensor", "footprint", _footprint_sensor, description="every cell in a window")
-    register("estimator", "exact", _estimator("exact"), description="exact incremental GP")
-    register("estimator", "cells", _estimator("cells"), description="GP on grid-snapped data")
-    register("estimator", "auto", _estimator("auto"), description="exact, then cells")
-    register("partition", "voronoi", _voronoi, description="grid Voronoi, relocated centroids")
-    register(
+#: Every built-in stage, in the order :func:`swarmcov.registry.available` lists them:
+#: ``(kind, name, factory, (module, parameter class) or None, description)``.
+BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
+    ("field", "bumps", _bumps, None, "sum of the paper's Gaussian bumps"),
+    ("sensor", "point", _point_sensor, None, "one noisy sample per point"),
+    ("sensor", "footprint", _footprint_sensor, None, "every cell in a window"),
+    ("estimator", "exact", _estimator("GaussianProcess"), None, "exact incremental GP"),
+    ("estimator", "cells", _estimator("CellGaussianProcess"), None, "GP on grid-snapped data"),
+    ("estimator", "auto", _estimator("AutoGaussianProcess"), None, "exact, then cells"),
+    ("partition", "voronoi", _voronoi, None, "grid Voronoi, relocated centroids"),
+    (
         "controller",
         "prabowo2019",
         _prabowo2019,
-        params=Prabowo2019Params,
-        description="the paper's explore/exploit rule",
-    )
-    register("planner", "astar", _astar, description="line of sight, else A* on the grid")
-    register("navigator", "hrvo", _hrvo, description="HRVO with an exact safety stage")
-    register("strategy", "all_arrived", _strategy("AllArrived"), description="strategy 1")
-    register("strategy", "majority_arrived", _strategy("MajorityArrived"), description="strategy 2")
-
-    from .field import factories as fields
-
-    register(
+        (".controllers", "Prabowo2019Params"),
+        "the paper's explore/exploit rule",
+    ),
+    ("planner", "astar", _astar, None, "line of sight, else A* on the grid"),
+    ("navigator", "hrvo", _hrvo, None, "HRVO with an exact safety stage"),
+    ("strategy", "all_arrived", _strategy("AllArrived"), None, "strategy 1"),
+    ("strategy", "majority_arrived", _strategy("MajorityArrived"), None, "strategy 2"),
+    (
         "field",
         "gaussian_mixture",
         fields.gaussian_mixture_field,
-        description="weighted bivariate normal densities (components)",
-    )
-    register(
+        None,
+        "weighted bivariate normal densities (components)",
+    ),
+    (
         "field",
         "raster",
         fields.raster_field,
-        description="a .npy, .csv or .png grid, bilinear (file, extent)",
-    )
-    register(
+        None,
+        "a .npy, .csv or .png grid, bilinear (file, extent)",
+    ),
+    (
         "field",
         "coverage_control",
         fields.coverage_control_field,
-        description="a CoverageControl environment file's world map (file)",
-    )
-    _register_baselines()
-    from .estimation.information import GridParams
-
-    register(
+        None,
+        "a CoverageControl environment file's world map (file)",
+    ),
+    (
+        "controller",
+        "clairvoyant",
+        _baseline("Clairvoyant", "clairvoyant"),
+        (".controllers", "ClairvoyantParams"),
+        "Lloyd on the true field",
+    ),
+    (
+        "controller",
+        "lloyd",
+        _baseline("Lloyd", "lloyd"),
+        (".controllers", "LloydParams"),
+        "Lloyd on the posterior mean",
+    ),
+    (
+        "controller",
+        "todescato2017",
+        _todescato2017,
+        (".controllers", "Todescato2017Params"),
+        "explore with probability MV_i^2",
+    ),
+    (
+        "controller",
+        "ucb",
+        _baseline("UCB", "ucb"),
+        (".controllers", "UCBParams"),
+        "Lloyd on mean + beta * std",
+    ),
+    (
+        "controller",
+        "explore_then_exploit",
+        _baseline("ExploreThenExploit", "explore_then_exploit"),
+        (".controllers", "ExploreThenExploitParams"),
+        "max-variance exploration, then Lloyd",
+    ),
+    (
+        "controller",
+        "centralized_cvt",
+        _baseline("CentralizedCVT", "centralized_cvt"),
+        (".controllers", "CentralizedCVTParams"),
+        "Lloyd on the map sensed so far",
+    ),
+    (
+        "strategy",
+        "replan",
+        _replan,
+        (".mission.replan", "ReplanParams"),
+        "end each navigation phase after mission.replan_every_steps steps (20)",
+    ),
+    (
         "estimator",
         "grid",
         _grid_estimator,
-        params=GridParams,
-        description="GP from per-cell counts and sums, solved when read (tol, variance_tol)",
+        (".estimation.information", "GridParams"),
+        "GP from per-cell counts and sums, solved when read (tol, variance_tol)",
+    ),
+)
+
+
+for _kind, _name, _factory, _where, _description in BUILTINS:
+    register(
+        _kind,
+        _name,
+        _factory,
+        params=None if _where is None else _params(*_where),
+        description=_description,
     )
-
-
-_register_all()

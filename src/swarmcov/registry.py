@@ -14,8 +14,9 @@ A user adds an implementation from Python and then names it in a scenario file::
 or, for an installed package, through the ``swarmcov.plugins`` entry-point group: each entry
 point names a callable that is called once, with no arguments, and registers what it brings.
 
-The configuration takes its choices from here, so an unknown name is an error that lists every
-registered one. What each kind's factory receives and must return is documented in
+The shipped stages are the table :data:`swarmcov.builtins.BUILTINS`, registered the first time
+the registry is used. The configuration takes its choices from here, so an unknown name is an
+error that lists every registered one. What each kind's factory receives and must return is documented in
 ``docs/architecture.md`` and in :data:`KINDS`.
 """
 

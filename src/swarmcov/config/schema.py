@@ -66,6 +66,7 @@ __all__ = [
     "MissionConfig",
     "MetricsConfig",
     "SECTIONS",
+    "STRATEGY_NUMBERS",
 ]
 
 NOISE_FLOOR = 1e-10
@@ -77,11 +78,13 @@ measurements (round-off then reaches the noise); 1e-10 leaves a margin of 10^4."
 
 DEFAULT_CONTROLLER = "prabowo2019"
 
+#: The paper's strategy numbers (Algorithm 4) and the registered strategies they stand for:
+#: ``mission.strategy`` takes either, and is stored as the number where there is one.
+STRATEGY_NUMBERS: dict[int, str] = {1: "all_arrived", 2: "majority_arrived"}
+
 
 # --------------------------------------------------------------------------- value types
 def _strategy(value: Any) -> int | str:
-    from ..mission.strategies import STRATEGY_NUMBERS
-
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if isinstance(value, np.integer):
@@ -323,11 +326,15 @@ class MissionConfig(StageSection):
 
     @classmethod
     def entry_name(cls, value: Any) -> str | None:
-        from ..mission.strategies import STRATEGY_NUMBERS
-
         if isinstance(value, int) and not isinstance(value, bool):
             return STRATEGY_NUMBERS.get(value)
         return value if isinstance(value, str) else None
+
+    @property
+    def strategy_name(self) -> str:
+        """The registered name of the strategy in force (``1`` is ``"all_arrived"``)."""
+        name = self.entry_name(self.strategy)
+        return str(self.strategy) if name is None else name
 
 
 # ----------------------------------------------------------------------------- controller

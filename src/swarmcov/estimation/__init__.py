@@ -8,8 +8,8 @@ two kernels (method notes, section 1):
 
 Measurements carry independent Gaussian noise of variance ``noise_variance`` (section 2).
 
-Estimators follow the :class:`Estimator` protocol and are registered by name in
-:data:`ESTIMATORS`:
+Estimators follow the :class:`Estimator` protocol and are chosen by name
+(``estimation.method``) from :mod:`swarmcov.registry`, where the built-ins are:
 
 - ``"exact"`` (:class:`GaussianProcess`): exact GP regression on every measurement. The Cholesky
   factor of ``K + s^2 I`` is extended by a block update when measurements arrive, never refitted.
@@ -55,10 +55,6 @@ Shapes: points ``(m, 2)``, values ``(m,)``, predictions ``(q,)``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
-
-from ..errors import ConfigError
 from .auto import EXACT_STATE_BYTES, AutoGaussianProcess, exact_limit, resolve_method
 from .base import KERNELS, Estimator, kernel_matrix
 from .cells import CellGaussianProcess
@@ -66,7 +62,6 @@ from .exact import GaussianProcess
 from .information import GridGaussianProcess
 
 __all__ = [
-    "ESTIMATORS",
     "EXACT_STATE_BYTES",
     "AutoGaussianProcess",
     "KERNELS",
@@ -76,25 +71,6 @@ __all__ = [
     "GridGaussianProcess",
     "exact_limit",
     "kernel_matrix",
-    "make_estimator",
     "resolve_method",
 ]
 
-
-ESTIMATORS: dict[str, Callable[..., Estimator]] = {
-    "exact": GaussianProcess,
-    "cells": CellGaussianProcess,
-    "auto": AutoGaussianProcess,
-    "grid": GridGaussianProcess,
-}
-"""Estimators by name; each takes ``kernel``, ``scale`` and ``noise_variance`` keywords."""
-
-
-def make_estimator(name: str, **kwargs: Any) -> Estimator:
-    """Make the estimator registered as ``name`` with its keyword arguments."""
-    try:
-        factory = ESTIMATORS[name]
-    except (KeyError, TypeError):
-        allowed = ", ".join(repr(k) for k in ESTIMATORS)
-        raise ConfigError(f"estimation.method: must be one of {allowed}, got {name!r}") from None
-    return factory(**kwargs)

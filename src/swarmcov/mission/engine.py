@@ -51,7 +51,6 @@ from .decision import check_decision
 from .recorder import STALL_FRACTION, STALL_WINDOW, Recorder
 from .setup import Space, build_world, grown_obstacles, start_positions
 from .state import MissionState, readonly
-from .strategies import STRATEGY_NUMBERS
 
 __all__ = ["Mission", "Space", "build_world", "run", "start_positions"]
 
@@ -63,10 +62,6 @@ REROUTE_STEPS = STALL_WINDOW // 4
 
 def _check_seed(seed: Any) -> int:
     return check_seed(seed, "seed")
-
-
-def _strategy_name(strategy: int | str) -> str:
-    return STRATEGY_NUMBERS.get(strategy, str(strategy)) if isinstance(strategy, int) else strategy
 
 
 class Mission:
@@ -140,7 +135,7 @@ class Mission:
         self._estimator_calls: list[tuple[int, int] | None] = []
         self._broken: str | None = None
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
-        strategy = _strategy_name(c.mission.strategy)
+        strategy = c.mission.strategy_name
         self.strategy = registry.get("strategy", strategy, key="mission.strategy").factory(c)
 
         components = self.planner.labels

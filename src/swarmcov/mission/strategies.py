@@ -20,7 +20,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .state import MissionState
 
-__all__ = ["AllArrived", "MajorityArrived", "STRATEGY_NUMBERS", "Strategy"]
+__all__ = ["AllArrived", "MajorityArrived", "Strategy"]
 
 
 @runtime_checkable
@@ -58,7 +58,3 @@ class MajorityArrived:
 
     def mission_over(self, state: MissionState) -> bool:
         return False
-
-
-#: The paper's strategy numbers and the registered names they stand for.
-STRATEGY_NUMBERS: dict[int, str] = {1: "all_arrived", 2: "majority_arrived"}

@@ -1,10 +1,11 @@
-"""Navigation stage: HRVO velocities with a safety guarantee, and navigation-only runs."""
+"""Navigation stage: HRVO velocities with a safety guarantee, and navigation-only runs.
+
+Navigators are chosen by name from :mod:`swarmcov.registry` (``navigation.navigator``)."""
 
 from ._kernels import COMPILE_SECONDS, compile_kernels, compile_notice, kernels_cached
 from .base import Navigator
 from .hrvo import HRVONavigator, hrvo_cone
 from .presets import BLOCKS, PRESETS, blocks_spec, circle_spec
-from .registry import NAVIGATORS, make_navigator
 from .safety import safe_velocities
 from .segments import geometry_segments, obstacle_segments
 from .simulate import (
@@ -18,7 +19,6 @@ from .simulate import (
 __all__ = [
     "BLOCKS",
     "COMPILE_SECONDS",
-    "NAVIGATORS",
     "PRESETS",
     "HRVONavigator",
     "NavigationResult",
@@ -32,7 +32,6 @@ __all__ = [
     "hrvo_cone",
     "kernels_cached",
     "load_navigation",
-    "make_navigator",
     "obstacle_segments",
     "preferred_velocities",
     "safe_velocities",

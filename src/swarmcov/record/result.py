@@ -80,13 +80,21 @@ class Result:
         return writer.measurements_csv(self)
 
     def files(self, *, snapshot: bool = True) -> dict[str, bytes]:
-        """The run's files as ``name -> bytes`` (what :meth:`save` writes)."""
-        return writer.run_files(self, snapshot=snapshot)
+        """The run's files as ``name -> bytes`` (what :meth:`save` writes); ``snapshot``: with
+        ``snapshot.png``, drawn here (:func:`swarmcov.viz.snapshot_png`)."""
+        return writer.run_files(self, snapshot=self._snapshot() if snapshot else None)
 
     def save(self, directory: str | os.PathLike[str], *, snapshot: bool = True) -> Path:
         """Write the run's files into ``directory`` (which must not exist or be empty),
-        atomically: on failure nothing is left behind."""
-        return writer.save(self, directory, snapshot=snapshot)
+        atomically: on failure nothing is left behind. ``snapshot``: as :meth:`files`."""
+        return writer.save(self, directory, snapshot=self._snapshot() if snapshot else None)
+
+    def _snapshot(self) -> bytes:
+        """``snapshot.png``: the figure is drawn by :mod:`swarmcov.viz` (matplotlib, loaded
+        here, the first time a picture is asked for), which the writer never imports."""
+        from ..viz import snapshot_png
+
+        return snapshot_png(self)
 
 
 def _array_difference(name: str, a: Any, b: Any) -> str | None:

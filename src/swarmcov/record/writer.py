@@ -2,7 +2,9 @@
 
 Every file but the wall-clock fields (``wall_time_s`` in ``summary.json`` and the ``t_*_s``
 columns of ``metrics.csv``) is byte-identical for the same configuration and seed; names,
-columns and arrays are those of :mod:`swarmcov.record.schema`.
+columns and arrays are those of :mod:`swarmcov.record.schema`. The writer draws nothing: a
+run's ``snapshot.png`` comes in as bytes from whoever asks for it (:meth:`Result.files`, with
+:func:`swarmcov.viz.snapshot_png`).
 """
 
 from __future__ import annotations
@@ -177,11 +179,13 @@ def _check_history(result: Result) -> None:
         raise ValueError(f"Result.history: {'; '.join(problems)}")
 
 
-def run_files(result: Result, *, snapshot: bool = True) -> dict[str, bytes]:
+def run_files(result: Result, *, snapshot: bytes | None = None) -> dict[str, bytes]:
     """The run's files as ``name -> bytes`` (what :func:`save` writes).
 
     ``history.npz`` and ``provenance.json`` are written when ``result.history`` and
-    ``result.provenance`` are not empty; every other file is always there.
+    ``result.provenance`` are not empty, ``cost.csv`` when the cost was recorded along the way,
+    and ``snapshot.png`` when ``snapshot`` (its bytes) is given; every other file is always
+    there.
     """
     out = {
         schema.CONFIG: result.config.to_toml(seed=result.seed).encode(),
@@ -198,16 +202,14 @@ def run_files(result: Result, *, snapshot: bool = True) -> dict[str, bytes]:
         out[schema.PROVENANCE] = json_bytes(result.provenance)
     if len(result.cost_curve):
         out[schema.COST] = cost_csv(result).encode()
-    if snapshot:
-        from ..viz import snapshot as draw_snapshot
-
-        buf = io.BytesIO()
-        draw_snapshot(result, buf)
-        out[schema.SNAPSHOT] = buf.getvalue()
+    if snapshot is not None:
+        out[schema.SNAPSHOT] = bytes(snapshot)
     return out
 
 
-def save(result: Result, directory: str | os.PathLike[str], *, snapshot: bool = True) -> Path:
-    """Write the run's files into ``directory`` (which must not exist or be empty),
-    atomically: on failure nothing is left behind."""
+def save(
+    result: Result, directory: str | os.PathLike[str], *, snapshot: bytes | None = None
+) -> Path:
+    """Write the run's files (:func:`run_files`) into ``directory`` (which must not exist or
+    be empty), atomically: on failure nothing is left behind."""
     return write_files(directory, run_files(result, snapshot=snapshot))

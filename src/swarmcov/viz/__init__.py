@@ -1,6 +1,7 @@
 """Figures and animations drawn from a run's files (headless, Agg).
 
-- :func:`snapshot` — the ``snapshot.png`` of every run directory (from a ``Result``);
+- :func:`snapshot` — the ``snapshot.png`` of every run directory (from a ``Result``;
+  :func:`snapshot_png` its bytes);
 - :func:`plot_run` — the paper's Figure 3 a-h from a run directory (``swarmcov plot``);
 - :func:`animate_run` — the mission over time as MP4 or GIF (``swarmcov animate``);
 - :class:`RunData` — the view of a ``Result`` both draw from (read by
@@ -20,6 +21,7 @@ FORMATS = ("png", "svg", "pdf")
 # Submodules import matplotlib; load them on first use so the CLI starts fast.
 _LAZY = {
     "snapshot": "._snapshot",
+    "snapshot_png": "._snapshot",
     "animate_run": ".animation",
     "AnimationInfo": ".animation",
     "plot_run": ".figures",
@@ -37,6 +39,7 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "snapshot",
+    "snapshot_png",
     "plot_run",
     "animate_run",
     "AnimationInfo",
