@@ -16,8 +16,8 @@ point names a callable that is called once, with no arguments, and registers wha
 
 The shipped stages are the table :data:`swarmcov.builtins.BUILTINS`, registered the first time
 the registry is used. The configuration takes its choices from here, so an unknown name is an
-error that lists every registered one. What each kind's factory receives and must return is documented in
-``docs/architecture.md`` and in :data:`KINDS`.
+error that lists every registered one. What each kind's factory receives and must return is
+documented in ``docs/architecture.md`` and in :data:`KINDS`.
 """
 
 from __future__ import annotations

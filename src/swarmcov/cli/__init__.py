@@ -53,8 +53,10 @@ def _error(line: str) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``); returns the exit status.
 
-    Invalid input: one line, status 2. A failed write (a full disk, a read-only file system):
-    one line naming the file, status 1. Ctrl-C, also while the modules load: one line, 130.
+    Invalid input, or a command whose extra is not installed: one line, status 2 (the second
+    names the extra to install, :mod:`swarmcov.extras`). A failed write (a full disk, a
+    read-only file system): one line naming the file, status 1. Ctrl-C, also while the modules
+    load: one line, 130.
     """
     try:
         return _main(argv)
@@ -67,6 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     from ..errors import ConfigError
+    from ..extras import MissingExtra
     from ..io import describe_os_error
 
     parser = _parser()
@@ -76,7 +79,7 @@ def _main(argv: Sequence[str] | None) -> int:
         return int(exc.code or 0)
     try:
         return int(args.func(args))
-    except ConfigError as exc:
+    except (ConfigError, MissingExtra) as exc:  # bad input; a package of an extra missing
         _error(f"swarmcov: error: {' '.join(str(exc).splitlines())}")
         return 2
     except BrokenPipeError:  # e.g. `swarmcov scenarios | head -1`

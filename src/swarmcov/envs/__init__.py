@@ -1,5 +1,6 @@
-"""Learning environments over :class:`swarmcov.Mission` (the ``learn`` extra:
-``pip install "swarmcov[learn]"``).
+"""Learning environments over :class:`swarmcov.Mission` (the ``envs`` extra:
+``pip install "swarmcov[envs]"``; importing this package without it raises
+:class:`swarmcov.extras.MissingExtra`, one line naming the extra).
 
 Importing this package registers the Gymnasium environment ``swarmcov/Coverage-v0`` (and
 nothing in :mod:`swarmcov.registry`). The environments drive their mission by its two halves,
@@ -20,12 +21,14 @@ from __future__ import annotations
 
 from typing import Any
 
-try:
-    import gymnasium
-except ImportError as exc:  # pragma: no cover - depends on the installed extras
-    raise ImportError('swarmcov.envs needs gymnasium: pip install "swarmcov[learn]"') from exc
+from ..extras import require
 
-from .coverage import REWARDS, CoverageEnv, build_config
+require("envs", "swarmcov.envs")
+
+# imported after the check, which names the extra
+import gymnasium  # noqa: E402
+
+from .coverage import REWARDS, CoverageEnv, build_config  # noqa: E402
 
 __all__ = [
     "ENV_ID",

@@ -73,4 +73,3 @@ __all__ = [
     "kernel_matrix",
     "resolve_method",
 ]
-

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..extras import require
 from ..io import write_bytes_atomic, write_text_atomic
 from .stats import t_halfwidth
 
@@ -68,7 +69,8 @@ def load_results(directory: str | os.PathLike[str]):  # -> (pd.DataFrame, list[s
 
     A ``results.parquet`` or ``sweep.json`` that cannot be read (truncated, overwritten,
     not UTF-8) is a :class:`ConfigError` naming the file; resuming the sweep (or benchmark)
-    into the same directory rewrites both."""
+    into the same directory rewrites both. Needs the ``sweep`` extra (pandas, pyarrow)."""
+    require("sweep", "swarmcov report")
     d = Path(directory)
     table = d / "results.parquet"
     if not table.is_file():

@@ -68,10 +68,14 @@ def _arrow_table(path: Path, width: int) -> np.ndarray | None:
     """The rows of a CSV table as ``(rows, width)`` float64, parsed by pyarrow (some ten times
     faster than ``np.loadtxt`` on a footprint sensor's measurements); ``None`` for anything but
     plain numbers in ``width`` columns (quotes, comments, blanks, ragged rows), which
-    ``np.loadtxt`` then reads or rejects with its own message. Both parsers round correctly,
-    so a table reads to the same bits either way."""
-    import pyarrow as pa
-    from pyarrow import csv
+    ``np.loadtxt`` then reads or rejects with its own message, and when pyarrow is not
+    installed (it comes with the ``sweep`` extra). Both parsers round correctly, so a table
+    reads to the same bits either way."""
+    try:
+        import pyarrow as pa
+        from pyarrow import csv
+    except ImportError:
+        return None
 
     names = [f"c{k}" for k in range(width)]
     try:

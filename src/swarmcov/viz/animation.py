@@ -22,6 +22,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from ..errors import ConfigError
+from ..extras import require
 from ..io import atomic_output_file, output_target
 from ..record import Result
 from .figures import (
@@ -176,6 +177,8 @@ def _check(out: Path, fps: float, max_frames: int, field: str, trail: float) -> 
     suffix = out.suffix.lower()
     if suffix not in SUFFIXES:
         raise ConfigError(f"--out: must end with .mp4 or .gif, got {out.name!r}")
+    if suffix == ".mp4":
+        require("video", "an MP4 animation")  # a GIF needs nothing more
     out = output_target(out)  # a link is followed, a dangling one refused
     if not out.parent.is_dir():
         raise ConfigError(f"--out: directory {out.parent} does not exist")

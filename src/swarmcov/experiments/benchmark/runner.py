@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
+from ...extras import require
 from ...io import atomic_output_file, output_target, write_json
 from ..sweep import SweepOutcome, run_sweep
 from ..sweep.runner import check_same_sweep, check_scheduler_address
@@ -83,8 +84,10 @@ def run_benchmark(
 
     ``workers``, ``scheduler``, ``retries`` and ``progress`` are those of
     :func:`~swarmcov.experiments.sweep.run_sweep` (no per-run snapshot is drawn). Ctrl-C stops
-    the runs (finished ones are kept) and propagates before the report is written.
+    the runs (finished ones are kept) and propagates before the report is written. Needs the
+    ``sweep`` extra.
     """
+    require("sweep", "swarmcov benchmark")
     if scheduler is not None:
         check_scheduler_address(scheduler)
     directory = Path(out)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError
+from ...extras import require
 from ...io import write_text_atomic
 
 __all__ = [
@@ -217,7 +218,8 @@ def reproduce(
 ) -> ReproduceOutcome:
     """Run the sweeps (:data:`SWEEPS`) into ``out/sweeps`` and write the figures, Table 2 (and
     its infinite-horizon twin, the variants' table) and the report. ``progress(done, total)``
-    counts runs over all sweeps."""
+    counts runs over all sweeps. Needs the ``sweep`` extra."""
+    require("sweep", "swarmcov reproduce")
     from ..sweep import parse_sweep
     from .analysis import collect_facts, load_runs, table2
     from .diagnostics import variant_frame

@@ -38,6 +38,7 @@ from typing import Any
 from ...config import Config
 from ...config.rules import show
 from ...errors import ConfigError
+from ...extras import require
 from ...io import (
     output_target,
     remove_stale_temporaries,
@@ -355,6 +356,7 @@ def _cell(value: Any) -> Any:
 def results_frame(records: list[RunRecord], swept_keys: tuple[str, ...]):  # -> pd.DataFrame
     """One row per run: run_id, status, error, the swept keys, seed, then every summary field
     (sorted by name, as in ``summary.json``)."""
+    require("sweep", "a sweep's results table")
     import pandas as pd
 
     # summary fields in the key order of summary.json, whether read back or just computed
@@ -462,7 +464,9 @@ def run_sweep(
     that cluster. A run whose worker is lost is resubmitted up to ``retries`` times.
     ``progress(done, total, failed)`` is called at the start and whenever a run finishes.
     Ctrl-C (KeyboardInterrupt) stops the sweep after writing the table; it propagates.
+    Needs the ``sweep`` extra (:func:`swarmcov.extras.require`).
     """
+    require("sweep", "swarmcov sweep")
     if workers is not None and scheduler is not None:
         raise ConfigError("--workers: applies to a local cluster only, not with --scheduler")
     if scheduler is not None:
