@@ -22,7 +22,7 @@ from ..protocols import Strategy
 if TYPE_CHECKING:
     from .state import MissionState
 
-__all__ = ["AllArrived", "MajorityArrived", "STRATEGY_NUMBERS", "Strategy"]
+__all__ = ["AllArrived", "MajorityArrived", "Strategy"]
 
 
 class AllArrived:
@@ -47,7 +47,3 @@ class MajorityArrived:
 
     def mission_over(self, state: MissionState) -> bool:
         return False
-
-
-#: The paper's strategy numbers and the registered names they stand for.
-STRATEGY_NUMBERS: dict[int, str] = {1: "all_arrived", 2: "majority_arrived"}
