@@ -29,7 +29,7 @@ KEYS = {
 EXTRA: dict[tuple[str, str], dict[str, Any]] = {("sensor", "footprint"): {"sensing.size": 0.1}}
 #: Built-ins checked under Scenario 1's configuration (a bumps field), which their factories
 #: convert to their own form: their own keys name a file.
-UNCHOSEN = {("field", "coverage_control")}
+UNCHOSEN = {("field", "gaussian_mixture"), ("field", "coverage_control")}
 BUILTINS = [(kind, name) for kind in KEYS for name in registry.available(kind)]
 
 
@@ -79,7 +79,14 @@ def test_every_builtin_passes(kind: str, name: str, tmp_path) -> None:
         world = swarmcov.Mission(config, seed=0).world
         values = registry.get("field", "bumps").factory(config, world)(world.centres)
         np.save(tmp_path / "field.npy", values.reshape(world.shape))
-        config = config.replace_keys({"field.kind": "raster", "field.file": str(tmp_path / "field.npy")})
+        data = config.to_dict(resolved=False)
+        noise = config.field.noise_variance
+        data["field"] = {
+            "kind": "raster",
+            "file": str(tmp_path / "field.npy"),
+            "noise_variance": noise,
+        }
+        config = swarmcov.Config.from_dict(data)
     elif (kind, name) not in UNCHOSEN:
         config = config.replace_keys({KEYS[kind]: name, **EXTRA.get((kind, name), {})})
     check_stage(kind, name, config=config, seed=3)
@@ -239,40 +246,172 @@ class _NoKeeps:
 _global = np.random.default_rng()  # a generator of the stage's own, never the one it is given
 
 BROKEN = {
-    "field: shape": ("field", _field(lambda f, p: f(p)[:, None]), r"has shape \(\d+, 1\); must be \(\d+,\)"),
-    "field: dtype": ("field", _field(lambda f, p: f(p).astype(np.float32)), r"dtype float32; must be float64"),
+    "field: shape": (
+        "field",
+        _field(lambda f, p: f(p)[:, None]),
+        r"has shape \(\d+, 1\); must be \(\d+,\)",
+    ),
+    "field: dtype": (
+        "field",
+        _field(lambda f, p: f(p).astype(np.float32)),
+        r"dtype float32; must be float64",
+    ),
     "field: random": ("field", _field(lambda f, p: f(p) + _global.random()), "not deterministic"),
     "field: writes": ("field", _field(lambda f, p: _writes(p)), "wrote into a read-only input"),
-    "field: not pointwise": ("field", _field(lambda f, p: f(p) - f(p).mean()), "must not depend on the other points"),
-    "sensor: robots dtype": ("sensor", _sensor(lambda m: m._replace(robots=m.robots.astype(float))), r"\.robots has dtype float64; must be an integer dtype"),
-    "sensor: robots range": ("sensor", _sensor(lambda m: m._replace(robots=m.robots + 1)), r"\.robots\[7\] is 8; must be a row of the positions, in \[0, 8\)"),
-    "sensor: outside": ("sensor", _sensor(lambda m: m._replace(points=m.points + 5.0)), "lies outside the domain"),
-    "sensor: random": ("sensor", _sensor(lambda m: m._replace(values=m.values + _global.random())), r"measure\(\.\.\.\)\.values is not deterministic"),
-    "sensor: type": ("sensor", _sensor(lambda m: (m.points, m.values, m.robots)), "returned tuple without .points"),
-    "estimator: aliasing": ("estimator", lambda config, world: _Aliasing(), "changed by a later call; return new arrays"),
-    "estimator: variance": ("estimator", lambda config, world: _NegativeVariance(), "variance before any add must be >= 0"),
-    "estimator: writes": ("estimator", lambda config, world: _WritesValues(), r"add\(points \(\d+, 2\), values\) wrote into a read-only input"),
-    "estimator: members": ("estimator", lambda config, world: _NoGrid(), "_NoGrid lacks attach_grid of the swarmcov.protocols.Estimator protocol"),
-    "partition: labels dtype": ("partition", _partition(lambda c: _cells(c, labels=c.labels.astype(float))), r"split\(\.\.\.\)\.labels has dtype float64; must be an integer dtype"),
-    "partition: moved dtype": ("partition", _partition(lambda c: _cells(c, moved=c.moved.astype(int))), r"split\(\.\.\.\)\.moved has dtype int64; must be bool"),
-    "partition: labels range": ("partition", _partition(lambda c: _cells(c, labels=c.labels + 1)), "must be -1 on every cell outside free space|robot indices in"),
-    "partition: random": ("partition", _partition(lambda c: _cells(c, centroids=c.centroids + _global.random() * 1e-9)), r"split\(\.\.\.\)\.centroids is not deterministic"),
-    "controller: explore dtype": ("controller", _controller(lambda o, d: Decision(d.goals, d.explore.astype(int))), r"explore has dtype int64; must be bool"),
-    "controller: goals shape": ("controller", _controller(lambda o, d: Decision(d.goals[:-1], d.explore)), r"goals has shape \(7, 2\); must be \(8, 2\)"),
-    "controller: nan": ("controller", _controller(lambda o, d: Decision(d.goals * np.nan, d.explore)), r"goals must be finite; row 0 is \[nan, nan\]"),
-    "controller: random": ("controller", _controller(lambda o, d: Decision(d.goals + _global.random() * 1e-9, d.explore)), r"goals is not deterministic"),
-    "controller: writes": ("controller", _controller(_write_observation), "decide.* wrote into a read-only input"),
-    "planner: no geodesic": ("planner", lambda config, world: _PlannerWithout(_builtin("planner", "astar", config, world)), "_PlannerWithout lacks geodesic_to_cells of the swarmcov.protocols.Planner"),
-    "planner: route end": ("planner", _planner(plan_many=lambda p: lambda s, g: [np.array(q[None]) for q in s]), r"plan_many\(\.\.\.\)\[0\] ends at .*, not at its goal"),
-    "planner: geodesic short": ("planner", _planner(geodesic_to_cells=lambda p: lambda s, c: np.zeros((len(s), len(c)))), "shorter than the straight line"),
-    "planner: labels dtype": ("planner", _planner(labels=lambda p: p.labels.astype(float)), r"labels has dtype float64; must be an integer dtype"),
-    "navigator: collides": ("navigator", _navigator(lambda nav, p, v, pref: np.array(pref)), r"robots \d and \d overlap after step \d+"),
-    "navigator: shape": ("navigator", _navigator(lambda nav, p, v, pref: np.zeros((len(p), 3))), r"has shape \(8, 3\); must be \(8, 2\)"),
-    "navigator: writes": ("navigator", _navigator(_write_velocities), "step.* wrote into a read-only input"),
-    "navigator: random": ("navigator", _navigator(lambda nav, p, v, pref: nav.step(p, v, pref) * (1 - 1e-3 * _global.random())), r"step\(\.\.\.\) is not deterministic"),
+    "field: not pointwise": (
+        "field",
+        _field(lambda f, p: f(p) - f(p).mean()),
+        "must not depend on the other points",
+    ),
+    "sensor: robots dtype": (
+        "sensor",
+        _sensor(lambda m: m._replace(robots=m.robots.astype(float))),
+        r"\.robots has dtype float64; must be an integer dtype",
+    ),
+    "sensor: robots range": (
+        "sensor",
+        _sensor(lambda m: m._replace(robots=m.robots + 1)),
+        r"\.robots\[7\] is 8; must be a row of the positions, in \[0, 8\)",
+    ),
+    "sensor: outside": (
+        "sensor",
+        _sensor(lambda m: m._replace(points=m.points + 5.0)),
+        "lies outside the domain",
+    ),
+    "sensor: random": (
+        "sensor",
+        _sensor(lambda m: m._replace(values=m.values + _global.random())),
+        r"measure\(\.\.\.\)\.values is not deterministic",
+    ),
+    "sensor: type": (
+        "sensor",
+        _sensor(lambda m: (m.points, m.values, m.robots)),
+        "returned tuple without .points",
+    ),
+    "estimator: aliasing": (
+        "estimator",
+        lambda config, world: _Aliasing(),
+        "changed by a later call; return new arrays",
+    ),
+    "estimator: variance": (
+        "estimator",
+        lambda config, world: _NegativeVariance(),
+        "variance before any add must be >= 0",
+    ),
+    "estimator: writes": (
+        "estimator",
+        lambda config, world: _WritesValues(),
+        r"add\(points \(\d+, 2\), values\) wrote into a read-only input",
+    ),
+    "estimator: members": (
+        "estimator",
+        lambda config, world: _NoGrid(),
+        "_NoGrid lacks attach_grid of the swarmcov.protocols.Estimator protocol",
+    ),
+    "partition: labels dtype": (
+        "partition",
+        _partition(lambda c: _cells(c, labels=c.labels.astype(float))),
+        r"split\(\.\.\.\)\.labels has dtype float64; must be an integer dtype",
+    ),
+    "partition: moved dtype": (
+        "partition",
+        _partition(lambda c: _cells(c, moved=c.moved.astype(int))),
+        r"split\(\.\.\.\)\.moved has dtype int64; must be bool",
+    ),
+    "partition: labels range": (
+        "partition",
+        _partition(lambda c: _cells(c, labels=c.labels + 1)),
+        "must be -1 on every cell outside free space|robot indices in",
+    ),
+    "partition: random": (
+        "partition",
+        _partition(lambda c: _cells(c, centroids=c.centroids + _global.random() * 1e-9)),
+        r"split\(\.\.\.\)\.centroids is not deterministic",
+    ),
+    "controller: explore dtype": (
+        "controller",
+        _controller(lambda o, d: Decision(d.goals, d.explore.astype(int))),
+        r"explore has dtype int64; must be bool",
+    ),
+    "controller: goals shape": (
+        "controller",
+        _controller(lambda o, d: Decision(d.goals[:-1], d.explore)),
+        r"goals has shape \(7, 2\); must be \(8, 2\)",
+    ),
+    "controller: nan": (
+        "controller",
+        _controller(lambda o, d: Decision(d.goals * np.nan, d.explore)),
+        r"goals must be finite; row 0 is \[nan, nan\]",
+    ),
+    "controller: random": (
+        "controller",
+        _controller(lambda o, d: Decision(d.goals + _global.random() * 1e-9, d.explore)),
+        r"goals is not deterministic",
+    ),
+    "controller: writes": (
+        "controller",
+        _controller(_write_observation),
+        "decide.* wrote into a read-only input",
+    ),
+    "planner: no geodesic": (
+        "planner",
+        lambda config, world: _PlannerWithout(_builtin("planner", "astar", config, world)),
+        "_PlannerWithout lacks geodesic_to_cells of the swarmcov.protocols.Planner",
+    ),
+    "planner: route end": (
+        "planner",
+        _planner(plan_many=lambda p: lambda s, g: [np.array(q[None]) for q in s]),
+        r"plan_many\(\.\.\.\)\[0\] ends at .*, not at its goal",
+    ),
+    "planner: geodesic short": (
+        "planner",
+        _planner(geodesic_to_cells=lambda p: lambda s, c: np.zeros((len(s), len(c)))),
+        "shorter than the straight line",
+    ),
+    "planner: labels dtype": (
+        "planner",
+        _planner(labels=lambda p: p.labels.astype(float)),
+        r"labels has dtype float64; must be an integer dtype",
+    ),
+    "navigator: enters": (
+        "navigator",
+        _navigator(lambda nav, p, v, pref: np.array(pref)),
+        r"robot \d enters an obstacle or leaves the domain after step \d+",
+    ),
+    "navigator: overlaps": (
+        "navigator",
+        _navigator(lambda nav, p, v, pref: (p[0] - p) / 0.05),
+        r"robots 0 and \d overlap after step 1: [0-9.e-]+ apart, under twice the radius",
+    ),
+    "navigator: shape": (
+        "navigator",
+        _navigator(lambda nav, p, v, pref: np.zeros((len(p), 3))),
+        r"has shape \(8, 3\); must be \(8, 2\)",
+    ),
+    "navigator: writes": (
+        "navigator",
+        _navigator(_write_velocities),
+        "step.* wrote into a read-only input",
+    ),
+    "navigator: random": (
+        "navigator",
+        _navigator(lambda nav, p, v, pref: nav.step(p, v, pref) * (1 - 1e-3 * _global.random())),
+        r"step\(\.\.\.\) is not deterministic",
+    ),
     "strategy: members": ("strategy", lambda config: _NoKeeps(), "_NoKeeps lacks keeps_decisions"),
-    "strategy: not bool": ("strategy", _strategy(iteration_over=lambda arrived, step: arrived), r"iteration_over\(arrived, 1\) must return a bool, got ndarray"),
-    "strategy: random": ("strategy", _strategy(mission_over=lambda state: bool(_global.random() < 0.5), iteration_over=lambda a, s: bool(_global.random() < 0.5)), "the strategy's output is not deterministic"),
+    "strategy: not bool": (
+        "strategy",
+        _strategy(iteration_over=lambda arrived, step: arrived),
+        r"iteration_over\(arrived, 1\) must return a bool, got ndarray",
+    ),
+    "strategy: random": (
+        "strategy",
+        _strategy(
+            mission_over=lambda state: bool(_global.random() < 0.5),
+            iteration_over=lambda a, s: bool(_global.random() < 0.5),
+        ),
+        "the strategy's output is not deterministic",
+    ),
     "strategy: factory": ("strategy", lambda config: None, "the factory returned None"),
 }
 
@@ -298,7 +437,9 @@ def test_a_measurements_class_is_not_required() -> None:
             self.field = field
 
         def measure(self, positions, rng):
-            return Measurements(np.array(positions), self.field(positions), np.arange(len(positions)))
+            return Measurements(
+                np.array(positions), self.field(positions), np.arange(len(positions))
+            )
 
     check_stage("sensor", lambda config, world, field: Exact(field))
     check_stage("strategy", lambda config: _NoKeepsButKeeps())

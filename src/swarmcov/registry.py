@@ -42,7 +42,8 @@ KINDS: dict[str, str] = {
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
 }
-"""The pluggable kinds and the shape of their factories (the protocols: :mod:`swarmcov.protocols`)."""
+"""The pluggable kinds and the shape of their factories; the stages' protocols are in
+:mod:`swarmcov.protocols`."""
 
 ENTRY_POINT_GROUP = "swarmcov.plugins"
 

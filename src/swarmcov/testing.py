@@ -370,10 +370,10 @@ def _check_planner(b: _Bench) -> None:
     shape, centres = world.shape, world.centres
     starts = b.mission.state.positions
     n = len(starts)
-    rng = b.rng()
-    goals = b.points(n, rng)
+    goals = b.points(n, b.rng())
     runs = []
     for planner in (b.build(), b.build()):
+        rng = b.rng()
         labels = b.array("labels", planner.labels, shape, "i")
         reach = b.array("reachable", planner.reachable, shape, "b")
         if np.any(reach & ~world.free):
@@ -441,11 +441,11 @@ def _check_planner(b: _Bench) -> None:
 
 
 def _check_navigator(b: _Bench) -> None:
-    c, world = b.config, b.world
+    c = b.config
     r, dt, vmax, k_prop = c.robots.radius, c.navigation.dt, c.navigation.v_max, c.navigation.k_prop
-    start = np.array(b.mission.state.positions)
+    start = _spread(b, len(b.mission.state.positions))
     n = len(start)
-    goals = 2.0 * start.mean(axis=0) - start  # through the middle of the pack: paths cross
+    goals = start[::-1]  # robot k to robot n - 1 - k's start: the paths cross
     runs = []
     for nav in (b.build(), b.build()):
         origin = getattr(nav, "origin", None)
@@ -469,6 +469,21 @@ def _check_navigator(b: _Bench) -> None:
         runs.append(trajectory)
     for first, second in zip(*runs, strict=True):
         b.same("step(...)", first, second)
+
+
+def _spread(b: _Bench, n: int) -> np.ndarray:
+    """``n`` reachable cell centres (the planner's), drawn in turn, each at least four times
+    the robots' radius plus clearance from those drawn before it."""
+    rc = b.config.robots
+    gap = 4.0 * (rc.radius + rc.clearance)
+    cells = b.world.centres[np.flatnonzero(b.mission.planner.reachable.ravel())]
+    chosen: list[np.ndarray] = []
+    for point in cells[b.rng().permutation(len(cells))]:
+        if all(np.hypot(*(point - q)) >= gap for q in chosen):
+            chosen.append(point)
+            if len(chosen) == n:
+                break
+    return np.array(chosen)
 
 
 def _clear(b: _Bench, positions: np.ndarray, r: float, step: int) -> None:

@@ -9,6 +9,7 @@ is given (they are read-only views of the mission's state).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..protocols import Controller
