@@ -61,6 +61,7 @@ LENGTH_POWER: dict[str, Any] = {
     "robots.center": 1,
     "robots.positions": 1,
     "robots.positions_file": "positions_file",
+    "robots.dynamics": None,
     "estimation.method": None,
     "estimation.kernel": None,
     "estimation.scale": "kernel",  # f^2 for exp(-d^2 / scale), f for exp(-d / scale)

@@ -165,6 +165,15 @@ def _strategy(cls_name: str):
     return factory
 
 
+def _dynamics(name: str):
+    def factory(config: Any, world: Any) -> Any:
+        from .robots import dynamics
+
+        return getattr(dynamics, name)(config, world)
+
+    return factory
+
+
 def _params(module: str, name: str) -> Any:
     from importlib import import_module
 
@@ -268,6 +277,21 @@ BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
         _grid_estimator,
         (".estimation.information", "GridParams"),
         "GP from per-cell counts and sums, solved when read (tol, variance_tol)",
+    ),
+    ("dynamics", "single_integrator", _dynamics("single_integrator"), None, "the ideal point"),
+    (
+        "dynamics",
+        "double_integrator",
+        _dynamics("double_integrator"),
+        (".robots.dynamics", "DoubleIntegratorParams"),
+        "velocity changes by at most a_max * dt a step",
+    ),
+    (
+        "dynamics",
+        "unicycle",
+        _dynamics("unicycle"),
+        (".robots.dynamics", "UnicycleParams"),
+        "differential drive (v, omega), steered by a point ahead (omega_max, lookahead)",
     ),
 )
 

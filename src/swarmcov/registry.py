@@ -1,5 +1,5 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
-planners, navigators and strategies.
+planners, navigators, strategies and robot dynamics.
 
 A user adds an implementation from Python and then names it in a scenario file::
 
@@ -40,6 +40,7 @@ KINDS: dict[str, str] = {
     "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
+    "dynamics": "factory(config, world) -> Dynamics: points, propose, commit (swarmcov.robots)",
 }
 """The pluggable kinds and the shape of their factories."""
 

@@ -148,8 +148,8 @@ class SensingConfig(StageSection):
         return self
 
 
-class RobotsConfig(Section):
-    """Swarm size, body radius, clearance margin and start positions.
+class RobotsConfig(StageSection):
+    """Swarm size, body radius, clearance margin, start positions and dynamics.
 
     ``start = "pack"`` places ``count`` robots on a hexagonal lattice of pitch
     ``2 * (radius + clearance)`` nearest to ``center`` (default: the domain centre);
@@ -157,9 +157,16 @@ class RobotsConfig(Section):
     ``positions_file`` (CoverageControl's ``.pos``, one ``x y`` a line, or CSV ``x,y`` with or
     without a header; a relative path in a scenario file is read against its folder) when the
     mission starts, and ``count`` must equal the number of positions in the file.
+
+    ``dynamics`` names the registered robot dynamics (:mod:`swarmcov.robots`):
+    ``"single_integrator"`` (the ideal point, the default), ``"double_integrator"`` (``a_max``)
+    or ``"unicycle"`` (``omega_max``, ``lookahead``, ``heading``); its parameters are further
+    keys of ``[robots]``.
     """
 
     section: ClassVar[str] = "robots"
+    stage_kind: ClassVar[str] = "dynamics"
+    stage_key: ClassVar[str] = "dynamics"
     count: integer(1) = 8  # type: ignore[valid-type]
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
@@ -167,6 +174,13 @@ class RobotsConfig(Section):
     center: Point2 | None = None
     positions: Points2 = ()
     positions_file: text | None = None  # type: ignore[valid-type]
+    dynamics: registered("dynamics") = "single_integrator"  # type: ignore[valid-type]
+
+    def table(self) -> dict[str, Any]:
+        out = super().table()
+        if out.get("dynamics") == "single_integrator":  # the default, written only when chosen
+            del out["dynamics"]  # otherwise: the files of an ideal team stay as they were
+        return out
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:

@@ -151,6 +151,7 @@ TRAJECTORY_EXTRA_MEMBERS = (
     Member("centroids", ("K", "n", 2), "float64", "each iteration's (relocated) centroids"),
     Member("raw_centroids", ("K", "n", 2), "float64", "each iteration's centroids"),
     Member("moved", ("K", "n"), "bool", "centroids relocated to reachable cells"),
+    Member("heading", ("S", "n"), "float64", "heading at every step, rad (unicycle robots)"),
 )
 
 #: ``history.npz``: what each iteration's partition and decision were computed from.

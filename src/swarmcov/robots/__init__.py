@@ -1,0 +1,20 @@
+"""Real robots: dynamics models (``robots.dynamics``) and the driver of robots simulated or
+running elsewhere."""
+
+from .dynamics import (
+    DoubleIntegrator,
+    DoubleIntegratorParams,
+    Dynamics,
+    SingleIntegrator,
+    Unicycle,
+    UnicycleParams,
+)
+
+__all__ = [
+    "DoubleIntegrator",
+    "DoubleIntegratorParams",
+    "Dynamics",
+    "SingleIntegrator",
+    "Unicycle",
+    "UnicycleParams",
+]
