@@ -23,6 +23,7 @@ if _TYPE_CHECKING:
     from .mission import Mission, run
     from .record import Result, load_run
     from .registry import available, register
+    from .robots import Driver
     from .scenarios import list_scenarios, load_scenario
     from .world import World
 
@@ -39,6 +40,7 @@ _LAZY = {
     "load_run": ".record",
     "available": ".registry",
     "register": ".registry",
+    "Driver": ".robots",
     "list_scenarios": ".scenarios",
     "load_scenario": ".scenarios",
     "World": ".world",
@@ -63,6 +65,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "Config",
     "ConfigError",
+    "Driver",
     "GaussianProcess",
     "Mission",
     "Result",

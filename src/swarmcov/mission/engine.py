@@ -340,6 +340,14 @@ class Mission:
         return observation
 
     def _act(self, decision: Decision | None) -> dict[str, Any]:
+        it = self._begin_act(decision)
+        with self.recorder.timed("navigation"):
+            for _ in self._navigation(it):  # the mission moves the robots itself
+                pass
+        return self._end_act(it)
+
+    def _begin_act(self, decision: Decision | None) -> int:
+        """The decision taken, the iteration's logs and the planning; returns the iteration."""
         assert self._pending is not None  # checked by act(); step() has just observed
         it = self._state.iteration + 1
         s, rec = self._state, self.recorder
@@ -350,8 +358,11 @@ class Mission:
         rec.log(**self._pending[1])
         with rec.timed("planning"):
             self._plan(it)
-        with rec.timed("navigation"):
-            self._navigate(it)
+        return it
+
+    def _end_act(self, it: int) -> dict[str, Any]:
+        """The measurements along the iteration's paths, and its metrics row."""
+        s, rec = self._state, self.recorder
         with rec.timed("estimation"):
             self._measure_along(it)
         s.iteration = it
@@ -431,8 +442,13 @@ class Mission:
         s.routes = tuple(self.planner.plan_many(s.positions, s.goals))
         self.recorder.routes(it, s.routes)
 
-    def _navigate(self, it: int) -> None:
-        """Navigator steps toward the route waypoints until the strategy ends the iteration."""
+    def _navigation(self, it: int) -> Iterator[np.ndarray]:
+        """Navigator steps toward the route waypoints until the strategy ends the iteration.
+
+        A generator: each step yields the velocities ``(n, 2)`` the robots are to take for
+        ``navigation.dt`` and is sent back where they are then, ``(n, 2)`` world positions
+        (:class:`~swarmcov.robots.Driver`'s robots, moved elsewhere), or None: the mission
+        moves them itself (:meth:`_act`)."""
         s, nc, mc = self._state, self.config.navigation, self.config.mission
         padded = PaddedRoutes(s.routes)
         route_index = np.zeros(len(s.positions), dtype=int)
@@ -462,7 +478,11 @@ class Mission:
                     s.velocities = self._keep_clear(here, s.velocities)
             else:
                 s.velocities = self._realise(navigator, here, preferred)
-            if origin is None:
+            given = yield s.velocities
+            if given is not None:  # where the robots are, moved by somebody else
+                s.positions = given
+                local = given if origin is None else given - origin
+            elif origin is None:
                 s.positions = s.positions + s.velocities * nc.dt
             else:  # integrated relative to the navigator's origin, rounded to the world's once
                 local = local + s.velocities * nc.dt

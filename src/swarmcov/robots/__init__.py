@@ -1,6 +1,7 @@
 """Real robots: dynamics models (``robots.dynamics``) and the driver of robots simulated or
 running elsewhere."""
 
+from .driver import Driver
 from .dynamics import (
     DoubleIntegrator,
     DoubleIntegratorParams,
@@ -13,6 +14,7 @@ from .dynamics import (
 __all__ = [
     "DoubleIntegrator",
     "DoubleIntegratorParams",
+    "Driver",
     "Dynamics",
     "SingleIntegrator",
     "Unicycle",

@@ -222,7 +222,8 @@ class Unicycle(Dynamics):
 
     def commit(self, realised: np.ndarray, dt: float) -> None:
         h, _ = self._axes()
-        self.v = realised[:, 0] * h[:, 0] + realised[:, 1] * h[:, 1]
+        forward = realised[:, 0] * h[:, 0] + realised[:, 1] * h[:, 1]
+        self.v = np.clip(forward, -self.v_max, self.v_max)  # (v h) . h rounded within bounds
         self.theta = _wrap(self.theta + self.omega * dt)
 
 
