@@ -261,3 +261,27 @@ def test_random_worlds_isolated_robots_do_not_stall(random_runs, model):
         delta = swarmcov.load_run(run.directory).config.navigation.delta
         longest, where = stalls(traj, delta, blocked_rays=True)
         assert longest <= STALL_BOUND, (run.draw, where)
+
+
+def test_the_replay_and_the_snapshot_draw_the_heading(tmp_path):
+    from swarmcov.replay import decode_array, embedded_data, write_replay
+
+    config = _config("robots.dynamics=unicycle", "iterations=1")
+    run_dir = swarmcov.run(config, seed=0).save(tmp_path / "run")
+    out = tmp_path / "run.html"
+    write_replay(run_dir, out, max_frames=50)
+    frames = embedded_data(out.read_text(encoding="utf-8"))["frames"]
+    step = decode_array(frames["step"])
+    with np.load(run_dir / "trajectory.npz") as z:
+        expected = z["heading"][step].astype(np.float32)
+    np.testing.assert_array_equal(decode_array(frames["heading"]), expected)
+    ideal = swarmcov.run(_config("iterations=1"), seed=0).save(tmp_path / "ideal")
+    write_replay(ideal, tmp_path / "ideal.html", max_frames=50)
+    assert "heading" not in embedded_data((tmp_path / "ideal.html").read_text())["frames"]
+    # the snapshot's ticks: the unicycle's picture differs from the one without them
+    from swarmcov.viz import snapshot_png
+
+    result = swarmcov.load_run(run_dir)
+    plain = swarmcov.load_run(run_dir)
+    plain.extras.pop("heading")
+    assert snapshot_png(result) != snapshot_png(plain)

@@ -214,7 +214,10 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
     trajectory = read_npz(d / schema.TRAJECTORY)
     problems = schema.check_members(trajectory, schema.TRAJECTORY_MEMBERS, dims)
     problems += schema.check_members(
-        trajectory, schema.TRAJECTORY_EXTRA_MEMBERS, dims, required=False
+        trajectory,
+        schema.TRAJECTORY_EXTRA_MEMBERS + schema.TRAJECTORY_HEADING_MEMBERS,
+        dims,
+        required=False,
     )
     _check(d / schema.TRAJECTORY, problems)
     _check_world(d, world, posterior, trajectory)

@@ -39,6 +39,7 @@ __all__ = [
     "POSTERIOR_MEMBERS",
     "TRAJECTORY_MEMBERS",
     "TRAJECTORY_EXTRA_MEMBERS",
+    "TRAJECTORY_HEADING_MEMBERS",
     "HISTORY_MEMBERS",
     "check_members",
 ]
@@ -151,6 +152,11 @@ TRAJECTORY_EXTRA_MEMBERS = (
     Member("centroids", ("K", "n", 2), "float64", "each iteration's (relocated) centroids"),
     Member("raw_centroids", ("K", "n", 2), "float64", "each iteration's centroids"),
     Member("moved", ("K", "n"), "bool", "centroids relocated to reachable cells"),
+)
+
+#: Members of ``trajectory.npz`` of robots with a heading (``robots.dynamics = "unicycle"``):
+#: checked when present, absent otherwise.
+TRAJECTORY_HEADING_MEMBERS = (
     Member("heading", ("S", "n"), "float64", "heading at every step, rad (unicycle robots)"),
 )
 

@@ -13,7 +13,9 @@ Keys of the dict (arrays as :func:`~swarmcov.replay.encode.encode_array` objects
 - ``robots`` ``{"count", "radius", "clearance"}``;
 - ``frames``: ``step (F,)`` int32 (navigation step of each frame), ``time (F,)`` float32,
   ``iteration (F,)`` int32 (1-based iteration shown, the start step shows iteration 1),
-  ``positions (F, n, 2)`` float32, ``speed (F, n)`` float32; ``stride``, ``steps``;
+  ``positions (F, n, 2)`` float32, ``speed (F, n)`` float32, and for robots with a heading
+  (``robots.dynamics = "unicycle"``) ``heading (F, n)`` float32 radians; ``stride``,
+  ``steps``;
 - ``history``: ``mean``/``variance (K, ny, nx)`` (float32, or quantised: ``encoding``),
   ``labels (K, ny, nx)``, ``generators``/``goals (K, n, 2)`` float32, ``explore (K, n)`` uint8,
   ``route_offsets (K * n + 1,)`` int32 and ``route_points (P, 2)`` float32 (robot ``i``'s route
@@ -205,6 +207,11 @@ def replay_data(
             "iteration": encode_array(shown_iteration, "int32"),
             "positions": encode_array(np.asarray(r.positions)[idx], "float32"),
             "speed": encode_array(speed[idx], "float32"),
+            **(
+                {"heading": encode_array(np.asarray(r.extras["heading"])[idx], "float32")}
+                if "heading" in r.extras
+                else {}
+            ),
         },
         "history": {
             **fields,

@@ -42,6 +42,7 @@
     step: decode(DATA.frames.step), time: decode(DATA.frames.time),
     iteration: decode(DATA.frames.iteration), positions: decode(DATA.frames.positions),
     speed: decode(DATA.frames.speed),
+    heading: DATA.frames.heading ? decode(DATA.frames.heading) : null,
   };
   const F = FR.step.length;
   const H = {};
@@ -261,6 +262,11 @@
       ctx.fillStyle = exploring(k, i) ? EXPLORE : EXPLOIT; ctx.fill();
       ctx.lineWidth = i === state.hover ? 3 : 1;
       ctx.strokeStyle = i === state.hover ? "#000000" : "#222222"; ctx.stroke();
+      if (FR.heading) {  // a unicycle's heading: a tick from the centre to the rim
+        const th = FR.heading[f * N + i], r = Math.max(RADIUS * s, 2.5);
+        ctx.beginPath(); ctx.moveTo(px(p, x), py(p, y));
+        ctx.lineTo(px(p, x) + r * Math.cos(th), py(p, y) - r * Math.sin(th)); ctx.stroke();
+      }
     }
     ctx.restore();
     ctx.strokeStyle = "#333333"; ctx.lineWidth = 1;

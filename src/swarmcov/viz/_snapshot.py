@@ -70,6 +70,10 @@ def snapshot_png(result: Result) -> bytes:
     )
     _draw_world(ax, world, world.obstacles)
     _draw_robots(ax, final, result.config.robots.radius, result.config.robots.clearance)
+    if "heading" in result.extras:  # unicycle robots: a tick from the centre along the heading
+        r = result.config.robots.radius
+        for (x, y), th in zip(final, result.extras["heading"][-1], strict=True):
+            ax.plot([x, x + r * np.cos(th)], [y, y + r * np.sin(th)], color="k", lw=1, zorder=6)
     s = result.summary()
     ax.set_title(
         f"{s['scenario']}  seed {s['seed']}  {s['robots']} robots  iteration {s['iterations']}\n"
