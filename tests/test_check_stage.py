@@ -24,6 +24,7 @@ KEYS = {
     "planner": "planning.method",
     "navigator": "navigation.navigator",
     "strategy": "mission.strategy",
+    "dynamics": "robots.dynamics",
 }
 #: Further keys a built-in needs to be chosen (its required parameters).
 EXTRA: dict[tuple[str, str], dict[str, Any]] = {("sensor", "footprint"): {"sensing.size": 0.1}}
@@ -45,6 +46,9 @@ def test_one_protocol_per_kind_with_the_members_the_mission_calls() -> None:
     )  # fmt: skip
     assert protocols.members(protocols.Estimator) == ("attach_grid", "add", "grid_mean_variance")
     assert protocols.members(protocols.Field) == ("__call__",)
+    assert protocols.members(protocols.Dynamics) == (
+        "ideal", "headings", "reset", "propose", "commit", "heading", "record",
+    )  # fmt: skip
     assert protocols.members(protocols.Strategy) == (
         "keeps_decisions", "iteration_over", "mission_over",
     )  # fmt: skip
@@ -67,6 +71,7 @@ def test_the_mission_builds_stages_of_every_protocol() -> None:
         "field": mission.field, "sensor": mission.sensor, "estimator": mission.estimator,
         "partition": mission.partition, "controller": mission.controller,
         "planner": mission.planner, "navigator": mission.navigator, "strategy": mission.strategy,
+        "dynamics": mission.dynamics,
     }  # fmt: skip
     for kind, stage in stages.items():
         assert isinstance(stage, protocols.PROTOCOLS[kind]), kind
@@ -243,6 +248,39 @@ class _NoKeeps:
         return False
 
 
+def _dynamics(name="double_integrator", **changes):
+    """A built-in dynamics model with members replaced (``change(inner) -> member``)."""
+
+    def factory(config, world):
+        if name != "single_integrator":
+            config = config.replace_keys({"robots.dynamics": name})
+        inner = _builtin("dynamics", name, config, world)
+        return _Wrap(inner, **{k: v(inner) for k, v in changes.items()})
+
+    return factory
+
+
+def _clamp_in_place(desired, dt):
+    np.clip(desired, -0.1, 0.1, out=desired)
+    return desired
+
+
+class _NoIdeal:
+    def reset(self, centres):
+        pass
+
+    def propose(self, desired, dt):
+        return np.array(desired)
+
+    def commit(self, realised, dt):
+        pass
+
+    heading = None
+
+    def record(self, step):
+        pass
+
+
 _global = np.random.default_rng()  # a generator of the stage's own, never the one it is given
 
 BROKEN = {
@@ -413,6 +451,31 @@ BROKEN = {
         "the strategy's output is not deterministic",
     ),
     "strategy: factory": ("strategy", lambda config: None, "the factory returned None"),
+    "dynamics: shape": (
+        "dynamics",
+        _dynamics(propose=lambda inner: lambda desired, dt: desired[:, :1].copy()),
+        r"propose\(desired, dt\) at step 1 has shape \(\d+, 1\); must be \(\d+, 2\)",
+    ),
+    "dynamics: writes": (
+        "dynamics",
+        _dynamics(propose=lambda inner: _clamp_in_place),
+        "propose\\(desired, dt\\) at step 1 wrote into a read-only input",
+    ),
+    "dynamics: random": (
+        "dynamics",
+        _dynamics(propose=lambda inner: lambda desired, dt: desired * _global.random()),
+        "the dynamics' output is not deterministic",
+    ),
+    "dynamics: heading": (
+        "dynamics",
+        _dynamics(name="unicycle", heading=lambda inner: np.zeros(1)),
+        r"heading after step 1 has shape \(1,\); must be \(\d+,\)",
+    ),
+    "dynamics: members": (
+        "dynamics",
+        lambda config, world: _NoIdeal(),
+        "_NoIdeal lacks ideal, headings",
+    ),
 }
 
 

@@ -1,4 +1,4 @@
-"""The eight kinds of pluggable stage, one :class:`typing.Protocol` each, with exactly what the
+"""The nine kinds of pluggable stage, one :class:`typing.Protocol` each, with exactly what the
 mission and the built-in stages call on them.
 
 A stage is built by its registry factory (:data:`swarmcov.registry.KINDS`) and called by the
@@ -22,6 +22,8 @@ kind           members
                ``plan_many``, ``geodesic_to_cells``
 ``navigator``  ``step(positions, velocities, preferred) -> velocities``
 ``strategy``   ``keeps_decisions``, ``iteration_over(arrived, step)``, ``mission_over(state)``
+``dynamics``   ``ideal``, ``headings``, ``reset(centres)``, ``propose(desired, dt)``,
+               ``commit(realised, dt)``, ``heading``, ``record(step)``
 =============  ==========================================================================
 """
 
@@ -41,6 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "PROTOCOLS",
     "Controller",
+    "Dynamics",
     "Estimator",
     "Field",
     "Navigator",
@@ -188,6 +191,33 @@ class Strategy(Protocol):
     def mission_over(self, state: MissionState) -> bool: ...
 
 
+@runtime_checkable
+class Dynamics(Protocol):
+    """How a navigator's velocity becomes the robots' motion (:mod:`swarmcov.robots.dynamics`).
+
+    ``ideal`` bool: the navigator's velocity is the robots' (the mission then calls neither
+    ``propose`` nor ``commit``). ``reset(centres (n, 2))`` at the start; every navigation step
+    ``propose(desired (n, 2), dt) -> (n, 2)``, the centres' velocities the robots can take, then
+    ``commit(realised (n, 2), dt)`` with the proposal after the safety projection (each row
+    scaled by a fraction in ``[0, 1]``). ``heading``: the headings ``(n,)`` in radians, or None;
+    ``record(step)`` keeps the heading of navigation step ``step`` in ``headings`` (a list, one
+    ``(n,)`` array per recorded step; a step recorded again replaces the later ones)."""
+
+    ideal: bool
+    headings: list[np.ndarray]
+
+    def reset(self, centres: np.ndarray) -> None: ...
+
+    def propose(self, desired: np.ndarray, dt: float) -> np.ndarray: ...
+
+    def commit(self, realised: np.ndarray, dt: float) -> None: ...
+
+    @property
+    def heading(self) -> np.ndarray | None: ...
+
+    def record(self, step: int) -> None: ...
+
+
 PROTOCOLS: dict[str, type] = {
     "field": Field,
     "sensor": Sensor,
@@ -197,6 +227,7 @@ PROTOCOLS: dict[str, type] = {
     "planner": Planner,
     "navigator": Navigator,
     "strategy": Strategy,
+    "dynamics": Dynamics,
 }
 """The protocol of each kind of :data:`swarmcov.registry.KINDS`."""
 
@@ -206,6 +237,6 @@ def members(protocol: type) -> tuple[str, ...]:
     names = list(protocol.__dict__.get("__annotations__", {}))
     for name, value in protocol.__dict__.items():
         public = not name.startswith("_") or name == "__call__"
-        if public and callable(value) and name not in names:
+        if public and (callable(value) or isinstance(value, property)) and name not in names:
             names.append(name)
     return tuple(names)

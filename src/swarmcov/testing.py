@@ -50,6 +50,7 @@ _DEPENDS = {
     "planner": ("world",),
     "navigator": ("world",),
     "strategy": (),
+    "dynamics": ("world",),
 }
 #: Navigation steps of the navigator's check.
 NAVIGATOR_STEPS = 40
@@ -145,7 +146,8 @@ class _Bench:
                 f"swarmcov.protocols.{protocol.__name__} protocol"
             )
         for name in members(protocol):
-            if name not in protocol.__dict__.get("__annotations__", {}):
+            plain = name not in protocol.__dict__.get("__annotations__", {})
+            if plain and not isinstance(protocol.__dict__.get(name), property):
                 if not callable(getattr(stage, name)):
                     self.fail(f"{type(stage).__name__}.{name} must be callable")
         return stage
@@ -526,6 +528,52 @@ def _check_strategy(b: _Bench) -> None:
     b.same("the strategy's output", np.array(runs[0]), np.array(runs[1]))
 
 
+def _check_dynamics(b: _Bench) -> None:
+    """Two models built alike: reset at spread centres, then :data:`NAVIGATOR_STEPS` steps of
+    drawn desired velocities, each proposal realised scaled by a drawn fraction in ``[0, 1]``
+    (as the safety projection does)."""
+    c = b.config
+    dt, vmax = c.navigation.dt, c.navigation.v_max
+    start = _readonly(_spread(b, len(b.mission.state.positions)))
+    n = len(start)
+    runs = []
+    for dyn in (b.build(), b.build()):
+        ideal = dyn.ideal
+        if not isinstance(ideal, bool | np.bool_):
+            b.fail(f"ideal must be a bool, got {type(ideal).__name__}")
+        rng = b.rng()
+        b.call("reset(centres)", dyn.reset, start)
+        b.call("record(0)", dyn.record, 0)
+        outputs: list[np.ndarray] = []
+        for step in range(1, NAVIGATOR_STEPS + 1):
+            desired = _readonly(rng.uniform(-vmax, vmax, (n, 2)))
+            what = f"propose(desired, dt) at step {step}"
+            proposal = b.array(what, b.call(what, dyn.propose, desired, dt), (n, 2), "f")
+            b.finite(what, proposal)
+            realised = _readonly(proposal * rng.uniform(0.0, 1.0, (n, 1)))
+            b.call(f"commit(realised, dt) at step {step}", dyn.commit, realised, dt)
+            b.call(f"record({step})", dyn.record, step)
+            heading = dyn.heading
+            if heading is not None:
+                heading = b.array(f"heading after step {step}", heading, (n,), "f")
+                b.finite(f"heading after step {step}", heading)
+                outputs.append(heading.copy())
+            outputs.append(proposal.copy())
+        headings = dyn.headings
+        if not isinstance(headings, list):
+            b.fail(f"headings must be a list, got {type(headings).__name__}")
+        if dyn.heading is not None and len(headings) != NAVIGATOR_STEPS + 1:
+            b.fail(
+                f"headings has {len(headings)} entries after recording steps 0 to "
+                f"{NAVIGATOR_STEPS}; must have {NAVIGATOR_STEPS + 1}"
+            )
+        runs.append(outputs)
+    if len(runs[0]) != len(runs[1]):
+        b.fail("the dynamics' output is not deterministic: two models built alike differ")
+    for first, second in zip(*runs, strict=True):
+        b.same("the dynamics' output", first, second)
+
+
 _CHECKS: dict[str, Callable[[_Bench], None]] = {
     "field": _check_field,
     "sensor": _check_sensor,
@@ -535,4 +583,5 @@ _CHECKS: dict[str, Callable[[_Bench], None]] = {
     "planner": _check_planner,
     "navigator": _check_navigator,
     "strategy": _check_strategy,
+    "dynamics": _check_dynamics,
 }
