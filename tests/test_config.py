@@ -26,6 +26,7 @@ def test_presets_registered_and_described():
         "scenario2",
         "scenario3",
         "swarm256",
+        "terrain",
         "warehouse",
     ]
     for name, desc in scenario_descriptions().items():
@@ -119,6 +120,7 @@ from swarmcov.config.schema import SECTIONS  # noqa: E402
 FIXTURES = Path(__file__).parent / "fixtures" / "runs"
 NEW_KEYS = {
     "field": ["kind"],
+    "estimation": ["hyperparameters", "refit_every", "refit_growth", "fit_points"],
     "partition": ["method", "cells"],
     "mission": ["time_limit_s"],
     "navigation": ["obstacle_horizon_s", "robot_horizon_s", "unstick"],

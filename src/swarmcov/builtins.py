@@ -22,6 +22,12 @@ def _bumps(config: Any, world: Any) -> Any:
     return SensoryField(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
 
 
+def _terrain(config: Any, world: Any) -> Any:
+    from .field.terrain import terrain_field
+
+    return terrain_field(config, world)
+
+
 def _point_sensor(config: Any, world: Any, field: Any) -> Any:
     from .sensing import PointSensor
 
@@ -42,14 +48,31 @@ def _footprint_sensor(config: Any, world: Any, field: Any) -> Any:
     )
 
 
+def _fitted(config: Any, make: Any) -> Any:
+    """``make(scale, noise_variance)``'s estimator with the configuration's scale and noise, or,
+    with ``estimation.hyperparameters = "marginal_likelihood"``, wrapped in the estimator that
+    learns them (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`)."""
+    e = config.estimation
+    if e.hyperparameters == "fixed":
+        return make(e.scale, config.model_noise_variance)
+    from .estimation.hyper import FitSettings, FittedGaussianProcess
+
+    settings = FitSettings(
+        refit_every=e.refit_every, refit_growth=e.refit_growth, max_points=e.fit_points
+    )
+    return FittedGaussianProcess(make, e.kernel, e.scale, config.model_noise_variance, settings)
+
+
 def _estimator(method: str):
     def factory(config: Any, world: Any) -> Any:
         from .estimation import ESTIMATORS
 
-        e = config.estimation
-        return ESTIMATORS[method](
-            kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance
-        )
+        kernel = config.estimation.kernel
+
+        def make(scale: float, noise_variance: float) -> Any:
+            return ESTIMATORS[method](kernel=kernel, scale=scale, noise_variance=noise_variance)
+
+        return _fitted(config, make)
 
     return factory
 
@@ -62,13 +85,17 @@ def _grid_estimator(config: Any, world: Any) -> Any:
 
     e = config.estimation
     params = dict(e.params) if e.method == "grid" else {}
-    return GridGaussianProcess(
-        kernel=e.kernel,
-        scale=e.scale,
-        noise_variance=config.model_noise_variance,
-        tol=params.get("tol", GridParams.tol),
-        variance_tol=params.get("variance_tol"),
-    )
+
+    def make(scale: float, noise_variance: float) -> Any:
+        return GridGaussianProcess(
+            kernel=e.kernel,
+            scale=scale,
+            noise_variance=noise_variance,
+            tol=params.get("tol", GridParams.tol),
+            variance_tol=params.get("variance_tol"),
+        )
+
+    return _fitted(config, make)
 
 
 def _voronoi(config: Any, world: Any, planner: Any) -> Any:
@@ -244,6 +271,12 @@ def _register_all() -> None:
         "raster",
         fields.raster_field,
         description="a .npy, .csv or .png grid, bilinear (file, extent)",
+    )
+    register(
+        "field",
+        "terrain",
+        _terrain,
+        description="matplotlib's sample elevation model, normalised (extent)",
     )
     register(
         "field",

@@ -221,8 +221,10 @@ class Config(BaseModel):
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for key in SECTIONS:
             out[key] = getattr(self, key).table()
-        if resolved:
-            out["estimation"]["noise_variance"] = self.model_noise_variance
+        if resolved:  # the derived noise variance in its place among the table's keys
+            est = {**out["estimation"], "noise_variance": self.model_noise_variance}
+            order = [k for k in type(self.estimation).allowed_keys() if k in est]
+            out["estimation"] = {k: est[k] for k in [*order, *(k for k in est if k not in order)]}
         return out
 
     def to_toml(self, seed: int | None = None) -> str:

@@ -117,6 +117,12 @@ NoiseVariance = Annotated[
     Rule(f"a finite number >= {NOISE_FLOOR:g} (the noise floor)"),
 ]
 Strategy = Annotated[int | str, BeforeValidator(_strategy), Rule("a strategy")]
+GrowthFactor = Annotated[
+    float,
+    BeforeValidator(lambda v: v.item() if isinstance(v, np.generic) else v),
+    Field(gt=1, allow_inf_nan=False, strict=False),
+    Rule("a finite number > 1"),
+]
 
 
 # ------------------------------------------------------------------------------- sections
@@ -197,6 +203,10 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+    ``hyperparameters``: ``"fixed"`` (the default: ``scale`` and ``noise_variance`` as given)
+    or ``"marginal_likelihood"`` (learned from the measurements, starting from them; refitted
+    every ``refit_every`` iterations and whenever the measurements have grown ``refit_growth``
+    times, on at most ``fit_points`` raw measurements or visited cells; docs/estimation.md).
     """
 
     section: ClassVar[str] = "estimation"
@@ -206,6 +216,10 @@ class EstimationConfig(StageSection):
     kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    hyperparameters: choice("fixed", "marginal_likelihood") = "fixed"  # type: ignore[valid-type]
+    refit_every: integer(1) = 10  # type: ignore[valid-type]
+    refit_growth: GrowthFactor = 2.0
+    fit_points: integer(2) = 300  # type: ignore[valid-type]
 
 
 class PartitionConfig(StageSection):

@@ -60,6 +60,7 @@ __all__ = [
     "Hyperparameters",
     "default_bounds",
     "fit_hyperparameters",
+    "cell_summary",
     "log_marginal_likelihood",
     "summarise",
 ]
@@ -120,6 +121,18 @@ def summarise(cells: np.ndarray, points: np.ndarray, values: np.ndarray) -> FitD
     means = sums / counts
     within = float(((values - means[inverse]) ** 2).sum())
     return FitData(points[visited], counts.astype(float), means, within)
+
+
+def cell_summary(
+    grid: np.ndarray, counts: np.ndarray, sums: np.ndarray, squares: np.ndarray
+) -> FitData:
+    """:func:`summarise` from per-cell counts, sums and sums of squares ``(q,)`` on ``grid``
+    ``(q, 2)`` (the cells with a count of 0 left out)."""
+    visited = np.flatnonzero(counts)
+    n = counts[visited].astype(float)
+    means = sums[visited] / n
+    within = float(np.maximum(squares[visited] - sums[visited] * means, 0.0).sum())
+    return FitData(grid[visited], n, means, within)
 
 
 def _distances(kernel: str, x: np.ndarray) -> np.ndarray:
@@ -319,6 +332,10 @@ class FittedGaussianProcess:
         self._extent = 1.0
         self._points: list[np.ndarray] = []
         self._values: list[np.ndarray] = []
+        # per grid cell: count, sum and sum of squares of the measurements snapped to it
+        self._counts = np.zeros(0, dtype=np.int64)
+        self._sums = np.zeros(0)
+        self._squares = np.zeros(0)
         self._n = 0
         self._reads_since = 0
         self._n_at_fit = 0
@@ -356,6 +373,11 @@ class FittedGaussianProcess:
         extent = float(np.ptp(g, axis=0).max()) if len(g) else 0.0
         self._spacing = float(positive.min()) if len(positive) else max(extent, 1.0)
         self._extent = extent + self._spacing
+        self._counts = np.zeros(len(g), dtype=np.int64)
+        self._sums = np.zeros(len(g))
+        self._squares = np.zeros(len(g))
+        if self._n:  # measurements added before the grid
+            self._snap(*self._data())
 
     @one_blas_thread
     def add(self, points: np.ndarray, values: np.ndarray) -> None:
@@ -365,6 +387,15 @@ class FittedGaussianProcess:
         self._points.append(pts.copy())
         self._values.append(vals.copy())
         self._n += pts.shape[0]
+        if self._tree is not None and len(vals):
+            self._snap(pts, vals)
+
+    def _snap(self, pts: np.ndarray, vals: np.ndarray) -> None:
+        assert self._tree is not None
+        _, cells = self._tree.query(pts)
+        np.add.at(self._counts, cells, 1)
+        np.add.at(self._sums, cells, vals)
+        np.add.at(self._squares, cells, vals * vals)
 
     @one_blas_thread
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -388,23 +419,21 @@ class FittedGaussianProcess:
 
     def fit_data(self) -> FitData:
         """What the next fit runs on: the raw measurements, or their per-cell summary."""
-        pts, vals = self._data()
         s = self.settings
         rng = np.random.default_rng(s.seed + self.fits)
-        if len(vals) <= s.max_points:
-            return FitData.raw(pts, vals)
-        if self._tree is None:
+        if self._n <= s.max_points:
+            return FitData.raw(*self._data())
+        if self._grid is None:
+            pts, vals = self._data()
             keep = np.sort(rng.choice(len(vals), s.max_points, replace=False))
             return FitData.raw(pts[keep], vals[keep])
-        assert self._grid is not None
-        _, cells = self._tree.query(pts)
-        data = summarise(np.asarray(cells, dtype=np.intp), self._grid, vals)
-        if len(data.means) <= s.max_points:
-            return data
-        visited = np.unique(cells)
-        chosen = np.sort(rng.choice(visited, s.max_points, replace=False))
-        mask = np.isin(cells, chosen)
-        return summarise(np.asarray(cells, dtype=np.intp)[mask], self._grid, vals[mask])
+        counts = self._counts
+        visited = np.flatnonzero(counts)
+        if len(visited) > s.max_points:
+            chosen = np.sort(rng.choice(visited, s.max_points, replace=False))
+            counts = np.zeros_like(counts)
+            counts[chosen] = self._counts[chosen]
+        return cell_summary(self._grid, counts, self._sums, self._squares)
 
     def _data(self) -> tuple[np.ndarray, np.ndarray]:
         if len(self._points) > 1:

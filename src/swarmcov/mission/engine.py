@@ -41,7 +41,7 @@ from ..navigation import HRVONavigator, obstacle_segments
 from ..navigation.safety import MARGIN_REL, safe_velocities
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes, segment_clear
-from ..record import METRIC_COLUMNS, Result, provenance
+from ..record import METRIC_COLUMNS, Result, metric_columns, provenance
 from ..seeds import check_seed
 from ..sensing import Measurements
 from ..world.precision import check_precision
@@ -649,7 +649,8 @@ class Mission:
         def stack(name: str, dtype: Any, empty: tuple[int, ...]) -> np.ndarray:
             return np.array(logs[name], dtype=dtype) if logs[name] else np.zeros(empty, dtype)
 
-        metrics = {k: np.array([row[k] for row in rec.rows]) for k in METRIC_COLUMNS}
+        columns = metric_columns(rec.rows[0]) if rec.rows else METRIC_COLUMNS
+        metrics = {k: np.array([row[k] for row in rec.rows]) for k in columns}
         extras = {
             "routes": np.array(rec.route_rows, dtype=float).reshape(-1, 5),
             "centroids": stack("centroids", float, shape2),

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import partition
-from ..record import METRIC_COLUMNS
+from ..record import HYPERPARAMETER_COLUMNS, METRIC_COLUMNS, metric_columns
 
 if TYPE_CHECKING:
     from .engine import Mission
@@ -152,6 +152,16 @@ def _timings(m: Mission) -> dict[str, Any]:
     return {f"t_{stage}_s": m.recorder.stage_time[stage] for stage in TIMED_STAGES}
 
 
+def _hyperparameters(m: Mission) -> dict[str, Any]:
+    """The learned hyperparameters (:data:`swarmcov.record.HYPERPARAMETER_COLUMNS`), only for an
+    estimator that learns them."""
+    h = getattr(m.estimator, "hyperparameters", None)
+    if h is None:
+        return {}
+    values = (h.signal_variance, h.scale, h.noise_variance, h.log_likelihood)
+    return {k: float(v) for k, v in zip(HYPERPARAMETER_COLUMNS, values, strict=True)}
+
+
 #: The reporters of one metrics row, in column order.
 REPORTERS: tuple[Callable[[Mission], dict[str, Any]], ...] = (
     _progress,
@@ -160,6 +170,7 @@ REPORTERS: tuple[Callable[[Mission], dict[str, Any]], ...] = (
     _error,
     _robots,
     _timings,
+    _hyperparameters,
 )
 
 
@@ -375,7 +386,7 @@ class Recorder:
         row: dict[str, Any] = {}
         for reporter in REPORTERS:
             row.update(reporter(mission))
-        if tuple(row) != METRIC_COLUMNS:
+        if tuple(row) != metric_columns(row):
             raise RuntimeError(f"reporters give columns {tuple(row)}, expected {METRIC_COLUMNS}")
         self.rows.append(row)
         return row

@@ -7,12 +7,14 @@ contract). The directory's files, columns and arrays are declared once in :mod:`
 from . import schema
 from .reader import load_run
 from .result import Result, result_differences, results_equal
-from .schema import METRIC_COLUMNS
+from .schema import HYPERPARAMETER_COLUMNS, METRIC_COLUMNS, metric_columns
 from .writer import npz_bytes, write_files
 
 __all__ = [
     "Result",
     "METRIC_COLUMNS",
+    "HYPERPARAMETER_COLUMNS",
+    "metric_columns",
     "load_run",
     "npz_bytes",
     "result_differences",

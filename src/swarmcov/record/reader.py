@@ -191,7 +191,12 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
         )
 
     metrics_path = d / schema.METRICS
-    table = read_table(metrics_path, schema.METRIC_COLUMNS)
+    table = read_table(metrics_path)
+    if tuple(table) != schema.metric_columns(table):  # the same error as read_table's
+        columns = schema.metric_columns(table)
+        raise ConfigError(
+            f"{metrics_path}: columns must be {','.join(columns)}, got {','.join(table)}"
+        )
     if len(table["iteration"]) == 0:
         raise ConfigError(f"{metrics_path}: no iterations (a header without rows)")
     metrics = {

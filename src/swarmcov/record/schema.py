@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,7 @@ __all__ = [
     "SNAPSHOT",
     "REQUIRED_FILES",
     "METRIC_COLUMNS",
+    "HYPERPARAMETER_COLUMNS",
     "INT_METRIC_COLUMNS",
     "WALL_CLOCK_COLUMNS",
     "MEASUREMENT_COLUMNS",
@@ -80,6 +82,25 @@ METRIC_COLUMNS = (
     "t_planning_s",
     "t_navigation_s",
 )
+#: Columns written after :data:`METRIC_COLUMNS` when the estimator learns its hyperparameters
+#: (``estimation.hyperparameters = "marginal_likelihood"``): the values its posterior of the
+#: iteration used, and the log marginal likelihood they reached (nan before the first fit).
+HYPERPARAMETER_COLUMNS = (
+    "fit_signal_variance",
+    "fit_scale",
+    "fit_noise_variance",
+    "fit_log_likelihood",
+)
+
+
+def metric_columns(metrics: Any) -> tuple[str, ...]:
+    """The columns of ``metrics.csv`` for ``metrics`` (a mapping, or a header's names):
+    :data:`METRIC_COLUMNS`, then :data:`HYPERPARAMETER_COLUMNS` if ``metrics`` has them."""
+    if all(c in metrics for c in HYPERPARAMETER_COLUMNS):
+        return METRIC_COLUMNS + HYPERPARAMETER_COLUMNS
+    return METRIC_COLUMNS
+
+
 #: Metric columns written and read as integers (int64); the others are float64.
 INT_METRIC_COLUMNS = frozenset({"iteration", "explorers", "arrived", "stalled_steps"})
 #: Metric columns measured with the wall clock (they differ between runs of one seed).

@@ -96,11 +96,13 @@ def summary(result: Result) -> dict[str, Any]:
 
 
 def metrics_csv(result: Result) -> str:
-    """``metrics.csv``: the columns of :data:`~.schema.METRIC_COLUMNS`, one row per iteration."""
-    lines = [",".join(schema.METRIC_COLUMNS)]
+    """``metrics.csv``: the columns of :data:`~.schema.METRIC_COLUMNS` (and those of
+    :data:`~.schema.HYPERPARAMETER_COLUMNS` when the result has them), one row per iteration."""
+    columns = schema.metric_columns(result.metrics)
+    lines = [",".join(columns)]
     for k in range(result.iterations):
         cells = []
-        for col in schema.METRIC_COLUMNS:
+        for col in columns:
             v = result.metrics[col][k]
             cells.append(str(int(v)) if col in schema.INT_METRIC_COLUMNS else _fmt(v))
         lines.append(",".join(cells))
