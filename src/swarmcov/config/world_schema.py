@@ -185,6 +185,7 @@ FIELD_KIND_KEYS: dict[str, tuple[str, ...]] = {
     "bumps": ("bumps", "scale"),
     "gaussian_mixture": ("components",),
     "raster": ("file", "extent", "value_scale"),
+    "terrain": ("extent", "value_scale"),
     "coverage_control": ("file", "resolution", "map_size", "truncation", "norm", "variant"),
 }
 _FIELD_REQUIRED = {"gaussian_mixture": "components", "raster": "file", "coverage_control": "file"}
