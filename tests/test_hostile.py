@@ -1869,6 +1869,50 @@ def _run_sigint(argv: list[str], tmp: Path) -> tuple[int, str]:
     return proc.returncode, (seen + rest).decode()
 
 
+# ------------------------------------------ learned hyperparameters and the terrain field
+def _no_sample_data(ctx: Ctx) -> None:
+    """matplotlib's sample data missing (a trimmed install)."""
+    from matplotlib import cbook
+
+    def missing(name: str, *args: Any, **kwargs: Any) -> Any:
+        raise FileNotFoundError(errno.ENOENT, "No such file or directory", name)
+
+    ctx.monkeypatch.setattr(cbook, "get_sample_data", missing)
+
+
+ROWS += [
+    Row("hyperparameters-unknown", "hyper", ("run", *FAST, "--set",
+        "estimation.hyperparameters=learn", *_OUT), 2,
+        r"^swarmcov: error: estimation\.hyperparameters: must be one of 'fixed', "
+        r"'marginal_likelihood', got 'learn'$", _no_mission),
+    Row("refit-every-zero", "hyper", ("run", *FAST, "--set", "estimation.refit_every=0", *_OUT),
+        2, r"^swarmcov: error: estimation\.refit_every: must be an integer >= 1, got 0$",
+        _no_mission),
+    Row("refit-every-fraction", "hyper", ("run", *FAST, "--set", "estimation.refit_every=2.5",
+        *_OUT), 2,
+        r"^swarmcov: error: estimation\.refit_every: must be an integer >= 1, got 2\.5$",
+        _no_mission),
+    Row("refit-growth-one", "hyper", ("run", *FAST, "--set", "estimation.refit_growth=1",
+        *_OUT), 2,
+        r"^swarmcov: error: estimation\.refit_growth: must be a finite number > 1, got 1$",
+        _no_mission),
+    Row("refit-growth-inf", "hyper", ("run", *FAST, "--set", "estimation.refit_growth=inf",
+        *_OUT), 2,
+        r"^swarmcov: error: estimation\.refit_growth: must be a finite number > 1, got inf$",
+        _no_mission),
+    Row("fit-points-one", "hyper", ("run", *FAST, "--set", "estimation.fit_points=1", *_OUT),
+        2, r"^swarmcov: error: estimation\.fit_points: must be an integer >= 2, got 1$",
+        _no_mission),
+    Row("terrain-with-a-file", "hyper", ("run", "terrain", *FAST, "--set", "field.file=x.npy",
+        *_OUT), 2,
+        r"^swarmcov: error: field\.file: not read by kind = 'terrain' \(it reads extent, "
+        r"value_scale\), got '\S+x\.npy'$", _no_mission),
+    Row("terrain-without-sample-data", "hyper", ("run", "terrain", *FAST, *_OUT), 2,
+        r"^swarmcov: error: field\.kind: the terrain needs matplotlib's sample data "
+        r"jacksboro_fault_dem\.npz: .*No such file or directory", _no_sample_data),
+]
+
+
 def _stderr_lines(err: str) -> list[str]:
     """The lines of stderr other than progress-bar fragments (which hold a carriage return)
     and the first run's notice that the kernels compile; a message appended to a bar is a
