@@ -265,3 +265,47 @@ def test_fixed_mode_writes_no_fit_columns() -> None:
     config = swarmcov.load_scenario("scenario1").replace_key("mission.iterations", 1)
     assert config.estimation.hyperparameters == "fixed"
     assert tuple(swarmcov.run(config, seed=0).metrics) == METRIC_COLUMNS
+
+
+SIDE_BY_SIDE = """
+description = "lloyd with fixed and learned hyperparameters"
+seeds = 1
+marks = [2.0]
+curve_step = 1.0
+[set]
+"mission.time_limit_s" = 3.0
+iterations = 20
+strategy = "replan"
+
+[[worlds]]
+label = "s1-n4"
+scenario = "scenario1"
+set = { robots = 4, "estimation.scale" = 0.4 }
+
+[[controllers]]
+name = "lloyd"
+
+[[controllers]]
+name = "lloyd"
+label = "lloyd-learned"
+set = { "estimation.hyperparameters" = "marginal_likelihood" }
+"""
+
+
+@pytest.mark.slow  # a Dask cluster and two missions
+def test_benchmark_runs_a_controller_in_both_modes_side_by_side(tmp_path) -> None:
+    import pandas as pd
+
+    from swarmcov.cli import main
+    from swarmcov.experiments.benchmark import parse_benchmark
+
+    spec = tmp_path / "side.toml"
+    spec.write_text(SIDE_BY_SIDE, encoding="utf-8")
+    runs = parse_benchmark(SIDE_BY_SIDE).runs()
+    modes = {r.param_dict()["controller"]: r.config.estimation.hyperparameters for r in runs}
+    assert modes == {"lloyd": "fixed", "lloyd-learned": "marginal_likelihood"}
+    out = tmp_path / "out"
+    assert main(["benchmark", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    assert sorted(table["controller"]) == ["lloyd", "lloyd-learned"]
+    assert table["final_rmse"].notna().all()
