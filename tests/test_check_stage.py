@@ -92,6 +92,10 @@ def test_every_builtin_passes(kind: str, name: str, tmp_path) -> None:
             "noise_variance": noise,
         }
         config = swarmcov.Config.from_dict(data)
+    elif (kind, name) == ("field", "terrain"):  # its own keys only: no bumps
+        data = config.to_dict(resolved=False)
+        data["field"] = {"kind": "terrain", "noise_variance": config.field.noise_variance}
+        config = swarmcov.Config.from_dict(data)
     elif (kind, name) not in UNCHOSEN:
         config = config.replace_keys({KEYS[kind]: name, **EXTRA.get((kind, name), {})})
     check_stage(kind, name, config=config, seed=3)
