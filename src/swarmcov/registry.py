@@ -41,7 +41,7 @@ KINDS: dict[str, str] = {
     "geodesic_to_cells",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
-    "dynamics": "factory(config, world) -> Dynamics: points, propose, commit (swarmcov.robots)",
+    "dynamics": "factory(config, world) -> Dynamics: reset, propose, commit (swarmcov.robots)",
 }
 """The pluggable kinds and the shape of their factories; the stages' protocols are in
 :mod:`swarmcov.protocols`."""

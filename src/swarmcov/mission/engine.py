@@ -10,7 +10,9 @@ Each iteration ``j`` (:meth:`Mission.step`):
 3. **Controller**: every robot's decision and goal (the paper's: MV_i, Bernoulli(MV_i)
    explore/exploit, variance suppression, coinciding goals).
 4. **Planning**: line of sight, else A* waypoints.
-5. **Navigation**: navigator steps until the strategy ends the iteration or the timeout.
+5. **Navigation**: navigator steps until the strategy ends the iteration or the timeout; robots
+   with dynamics (``robots.dynamics``, :mod:`swarmcov.robots.dynamics`) take what their limits
+   allow of the navigator's velocity, projected through the exact safety layer.
 
 :meth:`Mission.observe` runs 1 and 2 and returns the controller's
 :class:`~swarmcov.controllers.Observation`; :meth:`Mission.act` takes a decision and runs 4, 5
