@@ -11,7 +11,12 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, WhiteKernel
 
-from swarmcov.estimation import ESTIMATORS
+from swarmcov.estimation import (
+    AutoGaussianProcess,
+    CellGaussianProcess,
+    GaussianProcess,
+    GridGaussianProcess,
+)
 from swarmcov.estimation.hyper import (
     FitData,
     FitSettings,
@@ -24,6 +29,12 @@ from swarmcov.estimation.hyper import (
 
 pytestmark = pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 
+ESTIMATORS = {
+    "exact": GaussianProcess,
+    "cells": CellGaussianProcess,
+    "grid": GridGaussianProcess,
+    "auto": AutoGaussianProcess,
+}
 BOUNDS = ((1e-2, 1e2), (1e-3, 1.0), (1e-5, 1.0))  # sigma_f^2, s, sigma_n^2
 
 

@@ -26,8 +26,8 @@ measurement. :func:`log_marginal_likelihood` takes either (raw data: every count
 the log bounds by a seeded generator, and keeps the best. Each evaluation factors the ``n x n``
 matrix ``K`` and inverts it: ``O(n^3)``.
 
-:class:`FittedGaussianProcess` wraps any estimator of :data:`~swarmcov.estimation.ESTIMATORS`
-and refits at the reads of its posterior (see there).
+:class:`FittedGaussianProcess` wraps any of the built-in estimators (``exact``, ``cells``,
+``grid``, ``auto``) and refits at the reads of its posterior (see there).
 """
 
 from __future__ import annotations
@@ -399,7 +399,13 @@ class FittedGaussianProcess:
 
     @one_blas_thread
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self._inner.predict(points)
+        """The wrapped estimator's ``predict`` (the built-ins have one; the mission never
+        calls it)."""
+        predict = getattr(self._inner, "predict", None)
+        if predict is None:
+            raise AttributeError(f"{type(self._inner).__name__} has no predict()")
+        mean, var = predict(points)
+        return mean, var
 
     @one_blas_thread
     def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]:
