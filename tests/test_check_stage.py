@@ -30,7 +30,8 @@ KEYS = {
 EXTRA: dict[tuple[str, str], dict[str, Any]] = {("sensor", "footprint"): {"sensing.size": 0.1}}
 #: Built-ins checked under Scenario 1's configuration (a bumps field), which their factories
 #: convert to their own form: their own keys name a file.
-UNCHOSEN = {("field", "gaussian_mixture"), ("field", "coverage_control")}
+#: (``terrain`` needs no key: its factory reads matplotlib's sample data whatever the table.)
+UNCHOSEN = {("field", "gaussian_mixture"), ("field", "coverage_control"), ("field", "terrain")}
 BUILTINS = [(kind, name) for kind in KEYS for name in registry.available(kind)]
 
 
