@@ -251,6 +251,23 @@ def _register_all() -> None:
         fields.coverage_control_field,
         description="a CoverageControl environment file's world map (file)",
     )
+    from .field.drifting import DriftingParams, drifting_field
+    from .field.plume import PlumeParams, plume_field
+
+    register(
+        "field",
+        "drifting",
+        drifting_field,
+        params=DriftingParams,
+        description="Gaussian features moving at their own velocities, reflected at the edges",
+    )
+    register(
+        "field",
+        "plume",
+        plume_field,
+        params=PlumeParams,
+        description="gas from sources carried by the wind and spread by diffusion",
+    )
     _register_baselines()
     from .estimation.information import GridParams
 

@@ -31,8 +31,9 @@ from .errors import ConfigError
 __all__ = ["KINDS", "Entry", "available", "get", "register", "unregister"]
 
 KINDS: dict[str, str] = {
-    "field": "factory(config, world) -> Field: values(points (q, 2)) -> (q,)",
-    "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng) -> Measurements",
+    "field": "factory(config, world) -> Field: values(points (q, 2)[, t]) -> (q,)",
+    "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng[, t]) -> "
+    "Measurements",
     "estimator": "factory(config, world) -> Estimator: add, grid_mean_variance, predict",
     "partition": "factory(config, world, planner) -> Partition: split(...) -> Cells",
     "controller": "factory(config, world, planner) -> Controller: decide(observation, rng)",

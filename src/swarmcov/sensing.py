@@ -39,9 +39,18 @@ class Measurements(NamedTuple):
 @runtime_checkable
 class Sensor(Protocol):
     """``measure(positions (n, 2), rng) -> Measurements``; noise comes from ``rng`` (the
-    mission's one generator)."""
+    mission's one generator). A mission whose field moves (``field.time_varying``) calls
+    ``measure(positions, rng, t=t)`` with the mission time ``t``."""
 
     def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements: ...
+
+
+def _time(t: float | None) -> float | None:
+    if t is None:
+        return None
+    if isinstance(t, bool) or not np.isfinite(t):
+        raise ValueError(f"t: must be a finite time in seconds, got {t!r}")
+    return float(t)
 
 
 def _noise(noise_variance: float) -> float:
@@ -54,16 +63,20 @@ class PointSensor:
     """The field at each robot plus independent Gaussian noise of ``noise_variance``.
 
     ``field`` is any callable ``points (q, 2) -> (q,)``. With ``noise_variance = 0`` no random
-    number is drawn.
+    number is drawn. ``measure(..., t=t)`` measures a time-varying field at time ``t``
+    (``field(points, t)``); without ``t`` the field is called as ``field(points)``.
     """
 
     def __init__(self, field, noise_variance: float) -> None:
         self.field = field
         self.noise_variance = _noise(noise_variance)
 
-    def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
+    def measure(
+        self, positions: np.ndarray, rng: np.random.Generator, t: float | None = None
+    ) -> Measurements:
         points = np.asarray(positions, dtype=float).reshape(-1, 2)
-        values = self.field(points)
+        when = _time(t)
+        values = self.field(points) if when is None else self.field(points, when)
         if self.noise_variance > 0:
             values = values + rng.normal(0.0, np.sqrt(self.noise_variance), size=values.shape)
         return Measurements(points, values, np.arange(len(points)))
@@ -75,7 +88,8 @@ class FootprintSensor:
     The window is a square of side ``size`` (``shape = "square"``) or a disc of ``radius``
     (``shape = "disc"``) centred on the robot; a cell belongs to it when its centre does
     (boundary included). The values are the field at the cell centres (evaluated once, on the
-    grid). Measurements are ordered robot by robot, cells in C order within a window.
+    grid; with ``measure(..., t=t)``, the time-varying field at the windows' centres at time
+    ``t``). Measurements are ordered robot by robot, cells in C order within a window.
     """
 
     def __init__(
@@ -99,14 +113,18 @@ class FootprintSensor:
         self.shape = shape
         self.half = float(half)
         self.noise_variance = _noise(noise_variance)
+        self.field = field
         self.truth = np.asarray(field(world.centres), dtype=float).reshape(world.shape)
         h = world.spacing
         k = int(np.ceil(self.half / h)) + 1
         di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
         self._di, self._dj = dj.ravel(), di.ravel()  # rows (y) then columns (x), C order
 
-    def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
+    def measure(
+        self, positions: np.ndarray, rng: np.random.Generator, t: float | None = None
+    ) -> Measurements:
         w = self.world
+        when = _time(t)
         pos = np.asarray(positions, dtype=float).reshape(-1, 2)
         x0, _, y0, _ = w.domain
         h = w.spacing
@@ -124,8 +142,11 @@ class FootprintSensor:
             inside &= dx * dx + dy * dy <= self.half * self.half
         robots = np.nonzero(inside)[0]
         j, i = jj[inside], ii[inside]
-        values = self.truth[j, i]
+        points = np.column_stack([cx[inside], cy[inside]])
+        if when is None:
+            values = self.truth[j, i]
+        else:
+            values = np.asarray(self.field(points, when), dtype=float)
         if self.noise_variance > 0:
             values = values + rng.normal(0.0, np.sqrt(self.noise_variance), size=values.shape)
-        points = np.column_stack([cx[inside], cy[inside]])
         return Measurements(points, values, robots)

@@ -186,6 +186,8 @@ FIELD_KIND_KEYS: dict[str, tuple[str, ...]] = {
     "gaussian_mixture": ("components",),
     "raster": ("file", "extent", "value_scale"),
     "coverage_control": ("file", "resolution", "map_size", "truncation", "norm", "variant"),
+    "drifting": ("extent",),  # and its own keys (swarmcov.field.drifting.DriftingParams)
+    "plume": (),  # its own keys only (swarmcov.field.plume.PlumeParams)
 }
 _FIELD_REQUIRED = {"gaussian_mixture": "components", "raster": "file", "coverage_control": "file"}
 
@@ -235,9 +237,10 @@ class FieldConfig(StageSection):
             for key in keys:
                 value = getattr(self, key)
                 if key not in mine and key != "scale" and value not in (None, ()):
+                    reads = ", ".join((*mine, *self.params)) or "no other key"
                     raise fail(
                         f"not read by kind = {self.kind!r} (it reads "
-                        f"{', '.join(mine)}), got {show(self.table().get(key))}",
+                        f"{reads}), got {show(self.table().get(key))}",
                         key,
                     )
         need = _FIELD_REQUIRED.get(self.kind)

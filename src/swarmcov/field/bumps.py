@@ -25,8 +25,8 @@ class SensoryField:
         b.setflags(write=False)
         object.__setattr__(self, "bumps", b)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """phi at ``points (q, 2)``, returns ``(q,)``."""
+    def __call__(self, points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """phi at ``points (q, 2)``, returns ``(q,)``; a static field ignores the time ``t``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(self.bumps) == 0:
             return np.zeros(len(pts))

@@ -355,8 +355,8 @@ class CoverageControlField:
         m = world_map(env, map_size, resolution, truncation, norm, variant)
         return cls(m, resolution, env)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """phi at ``points (q, 2)``, returns ``(q,)``."""
+    def __call__(self, points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """phi at ``points (q, 2)``, returns ``(q,)``; a static field ignores the time ``t``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         size = self.map.shape[0]
         extent = size * self.resolution

@@ -31,8 +31,8 @@ class GaussianMixtureField:
         c.setflags(write=False)
         object.__setattr__(self, "components", c)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """phi at ``points (q, 2)``, returns ``(q,)``."""
+    def __call__(self, points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """phi at ``points (q, 2)``, returns ``(q,)``; a static field ignores the time ``t``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         c = self.components
         if len(c) == 0:

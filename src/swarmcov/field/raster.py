@@ -156,8 +156,8 @@ class RasterField:
         interp = RegularGridInterpolator((ys, xs), v * float(self.value_scale), method="linear")
         object.__setattr__(self, "_interp", interp)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """phi at ``points (q, 2)``, returns ``(q,)``."""
+    def __call__(self, points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """phi at ``points (q, 2)``, returns ``(q,)``; a static field ignores the time ``t``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         xmin, xmax, ymin, ymax = self.extent
         (ys, xs) = self._interp.grid

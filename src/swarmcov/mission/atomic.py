@@ -33,6 +33,7 @@ def checkpoint(mission: Mission) -> dict[str, Any]:
         "recorder": m.recorder.checkpoint(),
         "estimator_calls": len(m._estimator_calls),
         "flags": (m._below_threshold, m._posterior_stale, m._along, m._pending),
+        "truth": (m.truth, m._truth_t),
         "stages": [
             dict(vars(stage)) if hasattr(stage, "__dict__") else None for stage in m._stages()
         ],
@@ -47,6 +48,7 @@ def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
     m.rng.bit_generator.state = saved["rng"]
     m.recorder.restore(saved["recorder"])
     m._below_threshold, m._posterior_stale, m._along, m._pending = saved["flags"]
+    m.truth, m._truth_t = saved["truth"]
     for stage, attributes in zip(m._stages(), saved["stages"], strict=True):
         if attributes is not None:
             vars(stage).clear()

@@ -118,7 +118,11 @@ class Mission:
 
         self.field = make("field", c.field.kind, "field.kind", world)
         self.sensor = make("sensor", c.sensing.kind, "sensing.kind", world, self.field)
-        self.truth = self.field(world.centres).reshape(world.shape)
+        # a field that moves (``time_varying``) is called as field(points, t), its sensor as
+        # measure(positions, rng, t=t), and the truth follows the mission's time
+        self.dynamic = bool(getattr(self.field, "time_varying", False))
+        self._truth_t = 0.0
+        self.truth = self._truth_at(0.0)
         self.planner = make("planner", c.planning.method, "planning.method", world)
         self.partition = make(
             "partition", c.partition.method, "partition.method", world, self.planner
@@ -309,6 +313,24 @@ class Mission:
             self.strategy,
         )
 
+    def _truth_at(self, t: float) -> np.ndarray:
+        w = self.world
+        if not self.dynamic:
+            return self.field(w.centres).reshape(w.shape)
+        return np.asarray(self.field(w.centres, t), dtype=float).reshape(w.shape)
+
+    def _follow_truth(self) -> None:
+        """A time-varying field's truth at the mission's time (kept until the time moves)."""
+        t = self._state.time_s
+        if self.dynamic and t != self._truth_t:
+            self.truth, self._truth_t = self._truth_at(t), t
+
+    def _measure(self, positions: np.ndarray) -> Measurements:
+        """The sensor's measurements at ``positions``, at the mission's time."""
+        if self.dynamic:
+            return self.sensor.measure(positions, self.rng, t=self._state.time_s)
+        return self.sensor.measure(positions, self.rng)
+
     def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
         """Record measurements and add them to the estimator."""
         first = len(self.recorder.measurements)
@@ -357,11 +379,13 @@ class Mission:
             self._measure_along(it)
         s.iteration = it
         self._pending = None
+        self._follow_truth()  # the row's costs and error against the truth of its time
         return rec.row(self)
 
     def _estimate(self, it: int) -> None:
         s = self._state
-        m = self.sensor.measure(s.positions, self.rng)
+        self._follow_truth()
+        m = self._measure(s.positions)
         self._add_measurements(it, m.robots, m.points, m.values)
         self._read_posterior()
         threshold = self.config.mission.var_threshold
@@ -471,10 +495,11 @@ class Mission:
             s.time_s = s.steps * nc.dt
             self.recorder.stepped(it, s.positions, s.goals)
             if cost_every and s.steps % cost_every == 0:
+                self._follow_truth()
                 cost = float(coverage_cost(self.world, s.positions, self.truth))
                 self.recorder.cost(s.steps, s.time_s, cost)
             if every and step % every == 0:
-                self._along.append(self.sensor.measure(s.positions, self.rng))
+                self._along.append(self._measure(s.positions))
             route_index = padded.advance(
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
