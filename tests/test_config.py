@@ -22,9 +22,11 @@ def test_presets_registered_and_described():
     assert list_scenarios() == [
         "maze",
         "office",
+        "plume",
         "scenario1",
         "scenario2",
         "scenario3",
+        "spill",
         "swarm256",
         "warehouse",
     ]

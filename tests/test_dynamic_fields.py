@@ -5,6 +5,7 @@ the advection-diffusion equation, and both in a mission."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,6 +13,12 @@ from scipy.stats import multivariate_normal
 
 import swarmcov
 from swarmcov.errors import ConfigError
+from swarmcov.experiments.dynamic import (
+    cost_curve,
+    dynamic_regret,
+    estimate_rmse,
+    time_averaged_cost,
+)
 from swarmcov.field import GaussianMixtureField, SensoryField
 from swarmcov.field.drifting import DriftingField, reflect
 from swarmcov.field.plume import PlumeField, PlumeSolver, WindProcess
@@ -223,16 +230,16 @@ def _plume_config(**keys):
     return swarmcov.load_scenario("office").replace_keys({**base, **keys})
 
 
-def test_plume_in_the_office_leaves_by_the_doors_and_keeps_its_mass() -> None:
+def test_plume_in_the_closed_office_goes_through_a_door_and_keeps_its_mass() -> None:
     config = _plume_config(**{"field.boundary": "closed"})
     world = build_world(config)
     field = swarmcov.registry.get("field", "plume").factory(config, world)
     g = field.grid(40.0)
     assert g.sum() * world.spacing**2 == pytest.approx(80.0, rel=1e-12)
-    # gas reached the corridor (y in 5..7) through the room's door, and not the rooms above
+    # gas reached the corridor (y in 5..7) through the room's door; none is in the walls
     corridor = (world.ys > 5.0) & (world.ys < 7.0)
     assert g[corridor].sum() > 0
-    assert g[world.ys > 7.2].sum() == 0.0 or g[world.ys > 7.2].max() < g[corridor].max()
+    assert np.all(g[~world.free] == 0.0) and g.min() >= 0.0
 
 
 @pytest.mark.parametrize(
@@ -270,3 +277,52 @@ def test_a_plume_mission_runs_and_rolls_back() -> None:
             k: v for k, v in rb.items() if not k.startswith("t_")
         }
     assert rows_a[-1]["cost_true"] > 0
+
+
+# ----------------------------------------------------------------------------- metrics
+def _fake_result(times, costs, start):
+    costs = np.asarray(costs, dtype=float)
+    normalized = costs / start
+    curve = np.column_stack([np.arange(1, len(times) + 1), times, costs, normalized])
+    metrics = {
+        "mission_time_s": np.asarray(times, dtype=float),
+        "cost_true": costs,
+        "cost_normalized": normalized,
+        "mse": np.full(len(times), 0.25),
+    }
+    return SimpleNamespace(cost_curve=curve, metrics=metrics)
+
+
+def test_time_averaged_cost_and_regret_of_linear_curves() -> None:
+    t = np.arange(1.0, 11.0)
+    a = _fake_result(t, 2.0 + t, 2.0)  # H(t) = 2 + t, normalised 1 + t / 2
+    tb = np.arange(0.5, 12.0, 1.5)
+    b = _fake_result(tb, 1.0 + tb, 1.0)  # H*(t) = 1 + t
+    # (1 / 9) integral_1^10 (1 + t / 2) dt = 1 + 11 / 4
+    assert time_averaged_cost(a) == pytest.approx(3.75, rel=1e-14)
+    times, values = cost_curve(a)
+    assert np.array_equal(times, t) and np.array_equal(values, 1.0 + t / 2)
+    # integral_1^10 ((2 + t) - (1 + t)) dt: where both curves are
+    assert dynamic_regret(a, b) == pytest.approx(9.0, rel=1e-12)
+    assert dynamic_regret(b, a) == pytest.approx(-9.0, rel=1e-12)
+    assert dynamic_regret(a, a) == 0.0
+    assert np.array_equal(estimate_rmse(a), np.full(10, 0.5))
+    # without a cost curve, the metrics rows
+    rows = SimpleNamespace(cost_curve=np.zeros((0, 4)), metrics=a.metrics)
+    assert time_averaged_cost(rows) == pytest.approx(3.75, rel=1e-14)
+
+
+def test_the_cost_curve_is_against_the_truth_of_each_step() -> None:
+    from swarmcov.partition import coverage_cost
+
+    config = _drifting_config(**{"metrics.cost_every_steps": 3, "mission.iterations": 2})
+    result = swarmcov.run(config, seed=3)
+    world, field = result.world, swarmcov.Mission(config, seed=3).field
+    assert len(result.cost_curve) > 3
+    for step, t, cost, normalized in result.cost_curve:
+        truth = field(world.centres, t).reshape(world.shape)
+        assert cost == coverage_cost(world, result.positions[int(step)], truth)
+        # normalised by the start positions' cost on the same truth
+        assert normalized == cost / coverage_cost(world, result.positions[0], truth)
+        assert t == pytest.approx(step * config.navigation.dt, rel=1e-12)
+    assert 0 < time_averaged_cost(result) < 10

@@ -1782,6 +1782,51 @@ ROWS += [
         _cost_normalized_zero, True),
 ]  # fmt: skip
 
+ROWS += [
+    # fields that move, estimates that forget: bad values refused in one line, before any work
+    Row("plume-source-in-a-wall", "dynamic", ("run", "plume", "--set",
+        "field.sources=[{{position=[6.7,2.0],rate=1.0}}]", *_OUT), 2,
+        r"^swarmcov: error: field\.sources\[0\]\.position: lies in an obstacle cell, got "
+        r"\[6\.7, 2\.0\]$"),
+    Row("plume-source-outside", "dynamic", ("run", "plume", "--set",
+        "field.sources=[{{position=[30.0,2.0],rate=1.0}}]", *_OUT), 2,
+        r"^swarmcov: error: field\.sources\[0\]\.position: must lie in the domain "),
+    Row("plume-stop-before-start", "dynamic", ("run", "plume", "--set",
+        "field.sources=[{{position=[3.3,2.4],rate=1.0,start=5.0,stop=2.0}}]", *_OUT), 2,
+        r"^swarmcov: error: field\.sources\[0\]\.stop: must be > start \(5\.0\), got 2\.0$"),
+    Row("plume-rate-negative", "dynamic", ("run", "plume", "--set",
+        "field.sources=[{{position=[3.3,2.4],rate=-1.0}}]", *_OUT), 2,
+        r"^swarmcov: error: field\.sources\[0\]\.rate: must be a finite number > 0, got -1\.0$"),
+    Row("plume-diffusivity-zero", "dynamic", ("run", "plume", "--set", "field.diffusivity=0",
+        *_OUT), 2, r"^swarmcov: error: field\.diffusivity: must be a finite number > 0, got 0$"),
+    Row("plume-flow-unknown", "dynamic", ("run", "plume", "--set", "field.flow=laminar", *_OUT),
+        2, r"^swarmcov: error: field\.flow: must be one of 'potential', 'uniform', got "
+        r"'laminar'$"),
+    Row("drifting-feature-outside", "dynamic", ("run", "--set", "field.kind=drifting", "--set",
+        "field.bumps=[]", "--set", "field.features=[[1.5,0.5,0.1,1.0,0.0,0.0]]", *_OUT), 2,
+        r"^swarmcov: error: field\.features\[0\]: the mean must start inside the domain "),
+    Row("drifting-feature-flat", "dynamic", ("run", "--set", "field.kind=drifting", "--set",
+        "field.bumps=[]", "--set", "field.features=[[0.5,0.5,0.0,1.0,0.0,0.0]]", *_OUT), 2,
+        r"^swarmcov: error: field\.features\[0\]: sigma must be > 0, got 0\.0$"),
+    Row("drifting-feature-short-row", "dynamic", ("run", "--set", "field.kind=drifting", "--set",
+        "field.bumps=[]", "--set", "field.features=[[0.5,0.5,0.1]]", *_OUT), 2,
+        r"^swarmcov: error: field\.features: must be a list of \[x, y, sigma, weight, vx, vy\]"),
+    Row("temporal-without-noise", "dynamic", ("run", "--set", "estimation.method=cells", "--set",
+        "estimation.temporal=forgetting", *_OUT), 2,
+        r"^swarmcov: error: estimation\.process_noise: required \(a number > 0\) when "
+        r"temporal = 'forgetting'$"),
+    Row("temporal-exact", "dynamic", ("run", "--set", "estimation.temporal=ou", "--set",
+        "estimation.time_scale=10", *_OUT), 2,
+        r"^swarmcov: error: estimation\.temporal: 'ou' works with estimation\.method 'cells' "
+        r"or 'grid', got method 'exact'$"),
+    Row("temporal-unknown", "dynamic", ("run", "--set", "estimation.method=grid", "--set",
+        "estimation.temporal=sometimes", *_OUT), 2,
+        r"^swarmcov: error: estimation\.temporal: must be one of 'none', 'forgetting', 'ou'"),
+    Row("temporal-time-scale-zero", "dynamic", ("run", "--set", "estimation.method=cells",
+        "--set", "estimation.temporal=ou", "--set", "estimation.time_scale=0", *_OUT), 2,
+        r"^swarmcov: error: estimation\.time_scale: must be a finite number > 0, got 0$"),
+]  # fmt: skip
+
 
 # ----------------------------------------------------------------------------- running
 @pytest.fixture(scope="module")

@@ -33,7 +33,8 @@ def test_every_preset_runs_safely_and_reproducibly(name):
     assert s["min_robot_clearance"] >= 0
     assert s["min_obstacle_clearance"] >= 0
     assert result.positions.shape == (result.steps + 1, s["robots"], 2)
-    assert len(result.measurements) == s["iterations"] * s["robots"]
+    if result.config.sensing.kind == "point" and not result.config.sensing.every_steps:
+        assert len(result.measurements) == s["iterations"] * s["robots"]
 
 
 def test_same_seed_same_bytes():

@@ -54,6 +54,18 @@ LENGTH_POWER: dict[str, Any] = {
     "field.truncation": 0,  # in standard deviations
     "field.norm": 0,
     "field.variant": None,
+    "field.features": "features",  # drifting: x, y, sigma, mass (f^2), velocity
+    "field.sources": "sources",  # plume: position; rate in mass per second (f^2)
+    "field.wind": 1,
+    "field.diffusivity": 2,
+    "field.decay": 0,
+    "field.flow": None,
+    "field.boundary": None,
+    "field.frame_s": 0,
+    "field.wind_direction_sd": 0,
+    "field.wind_speed_sd": 1,
+    "field.wind_time_s": 0,
+    "field.wind_seed": None,
     "robots.count": 0,
     "robots.radius": 1,
     "robots.clearance": 1,
@@ -66,6 +78,10 @@ LENGTH_POWER: dict[str, Any] = {
     "estimation.scale": "kernel",  # f^2 for exp(-d^2 / scale), f for exp(-d / scale)
     "estimation.noise_variance": 0,
     "estimation.tol": 0,
+    "estimation.temporal": None,
+    "estimation.process_noise": 0,  # a field value's variance per second
+    "estimation.time_scale": 0,
+    "estimation.time_step": 0,
     "partition.generators": None,
     "partition.distance": None,
     "partition.method": None,
@@ -138,6 +154,12 @@ def scaled_config(config: Config, f: float, folder: Path) -> Config:
                     {**c, "mean": _times(c["mean"], f), "sigma": _times(c["sigma"], f)}
                     for c in value
                 ]
+            elif rule == "features":  # a density: its mass scales as an area
+                table[key] = [[x * f, y * f, s * f, w * f * f, u * f, v * f]
+                              for x, y, s, w, u, v in value]  # fmt: skip
+            elif rule == "sources":  # the same concentration (mass per area) from f^2 the mass
+                table[key] = [{**c, "position": _times(c["position"], f), "rate": c["rate"] * f * f}
+                              for c in value]  # fmt: skip
             elif rule == "kernel":
                 gaussian = data["estimation"].get("kernel", "gaussian") == "gaussian"
                 table[key] = value * (f * f if gaussian else f)

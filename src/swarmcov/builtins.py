@@ -45,7 +45,11 @@ def _footprint_sensor(config: Any, world: Any, field: Any) -> Any:
 def _estimator(method: str):
     def factory(config: Any, world: Any) -> Any:
         from .estimation import ESTIMATORS
+        from .estimation.temporal import temporal_estimator
 
+        timed = temporal_estimator(config, method)  # estimation.temporal, when set
+        if timed is not None:
+            return timed
         e = config.estimation
         return ESTIMATORS[method](
             kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance
@@ -59,7 +63,11 @@ def _grid_estimator(config: Any, world: Any) -> Any:
     them, else its
     default."""
     from .estimation.information import GridGaussianProcess, GridParams
+    from .estimation.temporal import temporal_estimator
 
+    timed = temporal_estimator(config, "grid")  # estimation.temporal, when set
+    if timed is not None:
+        return timed
     e = config.estimation
     params = dict(e.params) if e.method == "grid" else {}
     return GridGaussianProcess(

@@ -225,13 +225,19 @@ def _walk(model: type | None, loc: tuple[Any, ...]) -> tuple[Any, type | None, i
     number of ``loc`` items up to and including that field."""
     info, owner, depth = None, None, 0
     current = model
+    items: type | None = None  # the model of a list of models' items
     for i, part in enumerate(loc):
+        if isinstance(part, int) and items is not None:  # an item of a list of models
+            current, items = items, None
+            continue
         fields = getattr(current, "model_fields", None) if isinstance(current, type) else None
         if not isinstance(part, str) or not fields or part not in fields:
             break
         info, owner, depth = fields[part], current, i + 1
         ann = info.annotation
         current = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+        args = [a for a in get_args(ann) if isinstance(a, type) and issubclass(a, BaseModel)]
+        items = args[0] if current is None and len(args) == 1 else None
     return info, owner, depth
 
 

@@ -197,6 +197,12 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+
+    ``temporal``: the prior in time of a field that moves (``cells`` and ``grid`` only;
+    :mod:`swarmcov.estimation.temporal`): ``"none"`` (unset: a static field), ``"forgetting"``
+    (a random walk of ``process_noise`` prior variance per second) or ``"ou"`` (correlation
+    ``exp(-|t - t'| / time_scale)``); ``time_step`` (seconds, optional) rounds measurement
+    times down to its multiples, one update per step instead of per distinct time.
     """
 
     section: ClassVar[str] = "estimation"
@@ -206,6 +212,37 @@ class EstimationConfig(StageSection):
     kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    temporal: choice("none", "forgetting", "ou") | None = None  # type: ignore[valid-type]
+    process_noise: PositiveFloat | None = None
+    time_scale: PositiveFloat | None = None
+    time_step: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _temporal(self) -> EstimationConfig:
+        kind = self.temporal or "none"
+        for key, wanted in (("process_noise", "forgetting"), ("time_scale", "ou")):
+            value = getattr(self, key)
+            if kind == wanted and value is None:
+                raise fail(f"required (a number > 0) when temporal = {wanted!r}", key)
+            if kind != wanted and value is not None:
+                raise fail(
+                    f"given with temporal = {kind!r}; it is read when temporal = {wanted!r}, "
+                    f"got {show(value)}",
+                    key,
+                )
+        if kind == "none" and self.time_step is not None:
+            raise fail(
+                f"given with temporal = 'none'; it is read with a time model, got "
+                f"{show(self.time_step)}",
+                "time_step",
+            )
+        if kind != "none" and self.method not in ("cells", "grid"):
+            raise fail(
+                f"{kind!r} works with estimation.method 'cells' or 'grid', got method "
+                f"{self.method!r}",
+                "temporal",
+            )
+        return self
 
 
 class PartitionConfig(StageSection):

@@ -101,6 +101,7 @@ def drifting_field(config: Any, world: Any) -> DriftingField:
     """``[field] kind = "drifting"``: :class:`DriftingField` in ``field.extent`` (default: the
     world's domain). A configuration without ``features`` (one written for another kind) gives
     its bumps as still features, the CircularBNDs of ``swarmcov world export``."""
+    from ..config.world_schema import MAX_FIELD_WEIGHT
     from ..errors import ConfigError
 
     f = config.field
@@ -115,9 +116,15 @@ def drifting_field(config: Any, world: Any) -> DriftingField:
         return DriftingField(rows_.reshape(-1, 6), extent)  # type: ignore[arg-type]
     arr = np.asarray(features, dtype=float).reshape(-1, 6)
     xmin, xmax, ymin, ymax = extent
-    for k, (x, y, sigma, _w, _vx, _vy) in enumerate(arr):
+    for k, row in enumerate(arr.tolist()):
+        x, y, sigma, w = row[:4]
         if not sigma > 0:
             raise ConfigError(f"field.features[{k}]: sigma must be > 0, got {sigma!r}")
+        if abs(w) > MAX_FIELD_WEIGHT:
+            raise ConfigError(
+                f"field.features[{k}]: weight must satisfy |weight| <= {MAX_FIELD_WEIGHT:g} "
+                f"(a finite field), got {w!r}"
+            )
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
             where = "field.extent" if f.extent is not None else "the domain"
             raise ConfigError(

@@ -33,7 +33,7 @@ def checkpoint(mission: Mission) -> dict[str, Any]:
         "recorder": m.recorder.checkpoint(),
         "estimator_calls": len(m._estimator_calls),
         "flags": (m._below_threshold, m._posterior_stale, m._along, m._pending),
-        "truth": (m.truth, m._truth_t),
+        "truth": (m.truth, m._truth_t, m.recorder.initial_cost),
         "stages": [
             dict(vars(stage)) if hasattr(stage, "__dict__") else None for stage in m._stages()
         ],
@@ -48,7 +48,7 @@ def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
     m.rng.bit_generator.state = saved["rng"]
     m.recorder.restore(saved["recorder"])
     m._below_threshold, m._posterior_stale, m._along, m._pending = saved["flags"]
-    m.truth, m._truth_t = saved["truth"]
+    m.truth, m._truth_t, m.recorder.initial_cost = saved["truth"]
     for stage, attributes in zip(m._stages(), saved["stages"], strict=True):
         if attributes is not None:
             vars(stage).clear()
@@ -62,8 +62,14 @@ def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
             for call in m._estimator_calls:
                 if call is None:
                     estimator.grid_mean_variance()
+                elif isinstance(call, float):  # a temporal estimator's read at that time
+                    estimator.grid_mean_variance(call)
                 else:
                     rows = measurements[call[0] : call[1]]
                     points = np.ascontiguousarray(rows[:, 2:4])
-                    estimator.add(points, np.ascontiguousarray(rows[:, 4]))
+                    values = np.ascontiguousarray(rows[:, 4])
+                    if len(call) == 3:  # with the measurements' times
+                        estimator.add(points, values, call[2])
+                    else:
+                        estimator.add(points, values)
         m.estimator = estimator

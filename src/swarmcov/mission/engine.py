@@ -141,7 +141,10 @@ class Mission:
         self.estimator = new_estimator()
         # the estimator's calls in order, for a step's roll-back: (first, end) rows of the
         # recorder's measurements added, None a read of the posterior
-        self._estimator_calls: list[tuple[int, int] | None] = []
+        # (an estimator of a moving field, ``temporal``, takes the times of its measurements,
+        # (first, end, times), and of its reads, a float)
+        self._timed = bool(getattr(self.estimator, "temporal", False))
+        self._estimator_calls: list[Any] = []
         self._broken: str | None = None
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
         strategy = _strategy_name(c.mission.strategy)
@@ -179,7 +182,7 @@ class Mission:
         self._posterior_stale = False
         # the observation of the iteration under way and what it logs, between observe and act
         self._pending: tuple[Observation, dict[str, np.ndarray]] | None = None
-        self._along: list[Measurements] = []
+        self._along: list[tuple[Measurements, float]] = []  # and their times
 
     # ------------------------------------------------------------------ public view
     @property
@@ -320,10 +323,13 @@ class Mission:
         return np.asarray(self.field(w.centres, t), dtype=float).reshape(w.shape)
 
     def _follow_truth(self) -> None:
-        """A time-varying field's truth at the mission's time (kept until the time moves)."""
+        """A time-varying field's truth at the mission's time (kept until the time moves), and
+        the normaliser of ``cost_normalized`` then: the cost of the start positions on it."""
         t = self._state.time_s
         if self.dynamic and t != self._truth_t:
             self.truth, self._truth_t = self._truth_at(t), t
+            start = self.recorder.positions[0]
+            self.recorder.initial_cost = float(coverage_cost(self.world, start, self.truth))
 
     def _measure(self, positions: np.ndarray) -> Measurements:
         """The sensor's measurements at ``positions``, at the mission's time."""
@@ -331,14 +337,28 @@ class Mission:
             return self.sensor.measure(positions, self.rng, t=self._state.time_s)
         return self.sensor.measure(positions, self.rng)
 
-    def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
-        """Record measurements and add them to the estimator."""
+    def _add_measurements(
+        self, it: int, robots: Any, points: Any, values: Any, times: Any = None
+    ) -> None:
+        """Record measurements and add them to the estimator (a temporal one with their
+        ``times``, default: the mission's time)."""
         first = len(self.recorder.measurements)
         self.recorder.measured(it, robots, points, values)
-        self._estimator_calls.append((first, len(self.recorder.measurements)))
-        self.estimator.add(points, values)
+        end = len(self.recorder.measurements)
+        if self._timed:
+            if times is None:
+                times = np.full(end - first, self._state.time_s)
+            self._estimator_calls.append((first, end, times))
+            self.estimator.add(points, values, times)
+        else:
+            self._estimator_calls.append((first, end))
+            self.estimator.add(points, values)
 
     def _posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._timed:  # the posterior at the mission's time
+            t = float(self._state.time_s)
+            self._estimator_calls.append(t)
+            return self.estimator.grid_mean_variance(t)
         self._estimator_calls.append(None)
         mean, var = self.estimator.grid_mean_variance()
         return mean, var
@@ -499,7 +519,7 @@ class Mission:
                 cost = float(coverage_cost(self.world, s.positions, self.truth))
                 self.recorder.cost(s.steps, s.time_s, cost)
             if every and step % every == 0:
-                self._along.append(self._measure(s.positions))
+                self._along.append((self._measure(s.positions), s.time_s))
             route_index = padded.advance(
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
@@ -641,10 +661,11 @@ class Mission:
         """The measurements taken during navigation reach the estimator in one batch."""
         if not self._along:
             return
-        points = np.concatenate([m.points for m in self._along], axis=0)
-        values = np.concatenate([m.values for m in self._along])
-        robots = np.concatenate([m.robots for m in self._along])
-        self._add_measurements(it, robots, points, values)
+        points = np.concatenate([m.points for m, _ in self._along], axis=0)
+        values = np.concatenate([m.values for m, _ in self._along])
+        robots = np.concatenate([m.robots for m, _ in self._along])
+        times = np.concatenate([np.full(len(m.values), t) for m, t in self._along])
+        self._add_measurements(it, robots, points, values, times)
         self._posterior_stale = True
 
     # ------------------------------------------------------------------ results
