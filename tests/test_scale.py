@@ -78,6 +78,7 @@ LENGTH_POWER: dict[str, Any] = {
     "estimation.scale": "kernel",  # f^2 for exp(-d^2 / scale), f for exp(-d / scale)
     "estimation.noise_variance": 0,
     "estimation.tol": 0,
+    "estimation.variance_tol": 0,
     "estimation.temporal": None,
     "estimation.process_noise": 0,  # a field value's variance per second
     "estimation.time_scale": 0,
