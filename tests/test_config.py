@@ -28,6 +28,7 @@ def test_presets_registered_and_described():
         "scenario3",
         "spill",
         "swarm256",
+        "terrain",
         "warehouse",
     ]
     for name, desc in scenario_descriptions().items():
@@ -121,6 +122,7 @@ from swarmcov.config.schema import SECTIONS  # noqa: E402
 FIXTURES = Path(__file__).parent / "fixtures" / "runs"
 NEW_KEYS = {
     "field": ["kind"],
+    "estimation": ["hyperparameters", "refit_every", "refit_growth", "fit_points"],
     "partition": ["method", "cells"],
     "mission": ["time_limit_s"],
     "navigation": ["obstacle_horizon_s", "robot_horizon_s", "unstick"],

@@ -12,6 +12,7 @@ import pytest
 from scipy.stats import multivariate_normal
 
 import swarmcov
+from swarmcov import registry
 from swarmcov.errors import ConfigError
 from swarmcov.experiments.dynamic import (
     cost_curve,
@@ -233,7 +234,7 @@ def _plume_config(**keys):
 def test_plume_in_the_closed_office_goes_through_a_door_and_keeps_its_mass() -> None:
     config = _plume_config(**{"field.boundary": "closed"})
     world = build_world(config)
-    field = swarmcov.registry.get("field", "plume").factory(config, world)
+    field = registry.get("field", "plume").factory(config, world)
     g = field.grid(40.0)
     assert g.sum() * world.spacing**2 == pytest.approx(80.0, rel=1e-12)
     # gas reached the corridor (y in 5..7) through the room's door; none is in the walls

@@ -66,6 +66,7 @@ __all__ = [
     "MissionConfig",
     "MetricsConfig",
     "SECTIONS",
+    "STRATEGY_NUMBERS",
 ]
 
 NOISE_FLOOR = 1e-10
@@ -77,11 +78,13 @@ measurements (round-off then reaches the noise); 1e-10 leaves a margin of 10^4."
 
 DEFAULT_CONTROLLER = "prabowo2019"
 
+#: The paper's strategy numbers (Algorithm 4) and the registered strategies they stand for:
+#: ``mission.strategy`` takes either, and is stored as the number where there is one.
+STRATEGY_NUMBERS: dict[int, str] = {1: "all_arrived", 2: "majority_arrived"}
+
 
 # --------------------------------------------------------------------------- value types
 def _strategy(value: Any) -> int | str:
-    from ..mission.strategies import STRATEGY_NUMBERS
-
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if isinstance(value, np.integer):
@@ -117,6 +120,12 @@ NoiseVariance = Annotated[
     Rule(f"a finite number >= {NOISE_FLOOR:g} (the noise floor)"),
 ]
 Strategy = Annotated[int | str, BeforeValidator(_strategy), Rule("a strategy")]
+GrowthFactor = Annotated[
+    float,
+    BeforeValidator(lambda v: v.item() if isinstance(v, np.generic) else v),
+    Field(gt=1, allow_inf_nan=False, strict=False),
+    Rule("a finite number > 1"),
+]
 
 
 # ------------------------------------------------------------------------------- sections
@@ -145,8 +154,8 @@ class SensingConfig(StageSection):
         return self
 
 
-class RobotsConfig(Section):
-    """Swarm size, body radius, clearance margin and start positions.
+class RobotsConfig(StageSection):
+    """Swarm size, body radius, clearance margin, start positions and dynamics.
 
     ``start = "pack"`` places ``count`` robots on a hexagonal lattice of pitch
     ``2 * (radius + clearance)`` nearest to ``center`` (default: the domain centre);
@@ -154,9 +163,16 @@ class RobotsConfig(Section):
     ``positions_file`` (CoverageControl's ``.pos``, one ``x y`` a line, or CSV ``x,y`` with or
     without a header; a relative path in a scenario file is read against its folder) when the
     mission starts, and ``count`` must equal the number of positions in the file.
+
+    ``dynamics`` names the registered robot dynamics (:mod:`swarmcov.robots`):
+    ``"single_integrator"`` (the ideal point, the default), ``"double_integrator"`` (``a_max``)
+    or ``"unicycle"`` (``omega_max``, ``lookahead``, ``heading``); its parameters are further
+    keys of ``[robots]``.
     """
 
     section: ClassVar[str] = "robots"
+    stage_kind: ClassVar[str] = "dynamics"
+    stage_key: ClassVar[str] = "dynamics"
     count: integer(1) = 8  # type: ignore[valid-type]
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
@@ -164,6 +180,13 @@ class RobotsConfig(Section):
     center: Point2 | None = None
     positions: Points2 = ()
     positions_file: text | None = None  # type: ignore[valid-type]
+    dynamics: registered("dynamics") = "single_integrator"  # type: ignore[valid-type]
+
+    def table(self) -> dict[str, Any]:
+        out = super().table()
+        if out.get("dynamics") == "single_integrator":  # the default, written only when chosen
+            del out["dynamics"]  # otherwise: the files of an ideal team stay as they were
+        return out
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:
@@ -197,6 +220,10 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+    ``hyperparameters``: ``"fixed"`` (the default: ``scale`` and ``noise_variance`` as given)
+    or ``"marginal_likelihood"`` (learned from the measurements, starting from them; refitted
+    every ``refit_every`` iterations and whenever the measurements have grown ``refit_growth``
+    times, on at most ``fit_points`` raw measurements or visited cells; docs/estimation.md).
 
     ``temporal``: the prior in time of a field that moves (``cells`` and ``grid`` only;
     :mod:`swarmcov.estimation.temporal`): ``"none"`` (unset: a static field), ``"forgetting"``
@@ -212,6 +239,10 @@ class EstimationConfig(StageSection):
     kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    hyperparameters: choice("fixed", "marginal_likelihood") = "fixed"  # type: ignore[valid-type]
+    refit_every: integer(1) = 10  # type: ignore[valid-type]
+    refit_growth: GrowthFactor = 2.0
+    fit_points: integer(2) = 300  # type: ignore[valid-type]
     temporal: choice("none", "forgetting", "ou") | None = None  # type: ignore[valid-type]
     process_noise: PositiveFloat | None = None
     time_scale: PositiveFloat | None = None
@@ -235,6 +266,11 @@ class EstimationConfig(StageSection):
                 f"given with temporal = 'none'; it is read with a time model, got "
                 f"{show(self.time_step)}",
                 "time_step",
+            )
+        if kind != "none" and self.hyperparameters != "fixed":
+            raise fail(
+                f"{kind!r} works with hyperparameters = 'fixed', got {self.hyperparameters!r}",
+                "temporal",
             )
         if kind != "none" and self.method not in ("cells", "grid"):
             raise fail(
@@ -360,11 +396,15 @@ class MissionConfig(StageSection):
 
     @classmethod
     def entry_name(cls, value: Any) -> str | None:
-        from ..mission.strategies import STRATEGY_NUMBERS
-
         if isinstance(value, int) and not isinstance(value, bool):
             return STRATEGY_NUMBERS.get(value)
         return value if isinstance(value, str) else None
+
+    @property
+    def strategy_name(self) -> str:
+        """The registered name of the strategy in force (``1`` is ``"all_arrived"``)."""
+        name = self.entry_name(self.strategy)
+        return str(self.strategy) if name is None else name
 
 
 # ----------------------------------------------------------------------------- controller
