@@ -23,6 +23,12 @@ def _bumps(config: Any, world: Any) -> Any:
     return SensoryField(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
 
 
+def _terrain(config: Any, world: Any) -> Any:
+    from .field.terrain import terrain_field
+
+    return terrain_field(config, world)
+
+
 def _point_sensor(config: Any, world: Any, field: Any) -> Any:
     from .sensing import PointSensor
 
@@ -43,14 +49,37 @@ def _footprint_sensor(config: Any, world: Any, field: Any) -> Any:
     )
 
 
+def _fitted(config: Any, make: Any) -> Any:
+    """``make(scale, noise_variance)``'s estimator with the configuration's scale and noise, or,
+    with ``estimation.hyperparameters = "marginal_likelihood"``, wrapped in the estimator that
+    learns them (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`)."""
+    e = config.estimation
+    if e.hyperparameters == "fixed":
+        return make(e.scale, config.model_noise_variance)
+    from .estimation.hyper import FitSettings, FittedGaussianProcess
+
+    settings = FitSettings(
+        refit_every=e.refit_every, refit_growth=e.refit_growth, max_points=e.fit_points
+    )
+    return FittedGaussianProcess(make, e.kernel, e.scale, config.model_noise_variance, settings)
+
+
 def _estimator(cls_name: str):
     def factory(config: Any, world: Any) -> Any:
         from . import estimation
+        from .estimation.temporal import temporal_estimator
 
-        e = config.estimation
-        return getattr(estimation, cls_name)(
-            kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance
-        )
+        method = {"CellGaussianProcess": "cells"}.get(cls_name, cls_name)
+        timed = temporal_estimator(config, method)  # estimation.temporal, when set
+        if timed is not None:
+            return timed
+        kernel = config.estimation.kernel
+        cls = getattr(estimation, cls_name)
+
+        def make(scale: float, noise_variance: float) -> Any:
+            return cls(kernel=kernel, scale=scale, noise_variance=noise_variance)
+
+        return _fitted(config, make)
 
     return factory
 
@@ -60,16 +89,24 @@ def _grid_estimator(config: Any, world: Any) -> Any:
     them, else its
     default."""
     from .estimation.information import GridGaussianProcess, GridParams
+    from .estimation.temporal import temporal_estimator
 
+    timed = temporal_estimator(config, "grid")  # estimation.temporal, when set
+    if timed is not None:
+        return timed
     e = config.estimation
     params = dict(e.params) if e.method == "grid" else {}
-    return GridGaussianProcess(
-        kernel=e.kernel,
-        scale=e.scale,
-        noise_variance=config.model_noise_variance,
-        tol=params.get("tol", GridParams.tol),
-        variance_tol=params.get("variance_tol"),
-    )
+
+    def make(scale: float, noise_variance: float) -> Any:
+        return GridGaussianProcess(
+            kernel=e.kernel,
+            scale=scale,
+            noise_variance=noise_variance,
+            tol=params.get("tol", GridParams.tol),
+            variance_tol=params.get("variance_tol"),
+        )
+
+    return _fitted(config, make)
 
 
 def _voronoi(config: Any, world: Any, planner: Any) -> Any:
@@ -156,11 +193,32 @@ def _hrvo(config: Any, world: Any) -> Any:
     )
 
 
+def _drifting(config: Any, world: Any) -> Any:
+    from .field.drifting import drifting_field
+
+    return drifting_field(config, world)
+
+
+def _plume(config: Any, world: Any) -> Any:
+    from .field.plume import plume_field
+
+    return plume_field(config, world)
+
+
 def _strategy(cls_name: str):
     def factory(config: Any) -> Any:
         from .mission import strategies
 
         return getattr(strategies, cls_name)()
+
+    return factory
+
+
+def _dynamics(name: str):
+    def factory(config: Any, world: Any) -> Any:
+        from .robots import dynamics
+
+        return getattr(dynamics, name)(config, world)
 
     return factory
 
@@ -208,10 +266,31 @@ BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
     ),
     (
         "field",
+        "terrain",
+        _terrain,
+        None,
+        "matplotlib's sample elevation model, normalised (extent)",
+    ),
+    (
+        "field",
         "coverage_control",
         fields.coverage_control_field,
         None,
         "a CoverageControl environment file's world map (file)",
+    ),
+    (
+        "field",
+        "drifting",
+        _drifting,
+        (".field.drifting", "DriftingParams"),
+        "Gaussian features moving at their own velocities, reflected at the edges",
+    ),
+    (
+        "field",
+        "plume",
+        _plume,
+        (".field.plume", "PlumeParams"),
+        "gas from sources carried by the wind and spread by diffusion",
     ),
     (
         "controller",
@@ -268,6 +347,21 @@ BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
         _grid_estimator,
         (".estimation.information", "GridParams"),
         "GP from per-cell counts and sums, solved when read (tol, variance_tol)",
+    ),
+    ("dynamics", "single_integrator", _dynamics("single_integrator"), None, "the ideal point"),
+    (
+        "dynamics",
+        "double_integrator",
+        _dynamics("double_integrator"),
+        (".robots.dynamics", "DoubleIntegratorParams"),
+        "velocity changes by at most a_max * dt a step",
+    ),
+    (
+        "dynamics",
+        "unicycle",
+        _dynamics("unicycle"),
+        (".robots.dynamics", "UnicycleParams"),
+        "differential drive (v, omega), steered by a point ahead (omega_max, lookahead)",
     ),
 )
 

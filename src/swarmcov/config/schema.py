@@ -120,6 +120,12 @@ NoiseVariance = Annotated[
     Rule(f"a finite number >= {NOISE_FLOOR:g} (the noise floor)"),
 ]
 Strategy = Annotated[int | str, BeforeValidator(_strategy), Rule("a strategy")]
+GrowthFactor = Annotated[
+    float,
+    BeforeValidator(lambda v: v.item() if isinstance(v, np.generic) else v),
+    Field(gt=1, allow_inf_nan=False, strict=False),
+    Rule("a finite number > 1"),
+]
 
 
 # ------------------------------------------------------------------------------- sections
@@ -148,8 +154,8 @@ class SensingConfig(StageSection):
         return self
 
 
-class RobotsConfig(Section):
-    """Swarm size, body radius, clearance margin and start positions.
+class RobotsConfig(StageSection):
+    """Swarm size, body radius, clearance margin, start positions and dynamics.
 
     ``start = "pack"`` places ``count`` robots on a hexagonal lattice of pitch
     ``2 * (radius + clearance)`` nearest to ``center`` (default: the domain centre);
@@ -157,9 +163,16 @@ class RobotsConfig(Section):
     ``positions_file`` (CoverageControl's ``.pos``, one ``x y`` a line, or CSV ``x,y`` with or
     without a header; a relative path in a scenario file is read against its folder) when the
     mission starts, and ``count`` must equal the number of positions in the file.
+
+    ``dynamics`` names the registered robot dynamics (:mod:`swarmcov.robots`):
+    ``"single_integrator"`` (the ideal point, the default), ``"double_integrator"`` (``a_max``)
+    or ``"unicycle"`` (``omega_max``, ``lookahead``, ``heading``); its parameters are further
+    keys of ``[robots]``.
     """
 
     section: ClassVar[str] = "robots"
+    stage_kind: ClassVar[str] = "dynamics"
+    stage_key: ClassVar[str] = "dynamics"
     count: integer(1) = 8  # type: ignore[valid-type]
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
@@ -167,6 +180,13 @@ class RobotsConfig(Section):
     center: Point2 | None = None
     positions: Points2 = ()
     positions_file: text | None = None  # type: ignore[valid-type]
+    dynamics: registered("dynamics") = "single_integrator"  # type: ignore[valid-type]
+
+    def table(self) -> dict[str, Any]:
+        out = super().table()
+        if out.get("dynamics") == "single_integrator":  # the default, written only when chosen
+            del out["dynamics"]  # otherwise: the files of an ideal team stay as they were
+        return out
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:
@@ -200,6 +220,16 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+    ``hyperparameters``: ``"fixed"`` (the default: ``scale`` and ``noise_variance`` as given)
+    or ``"marginal_likelihood"`` (learned from the measurements, starting from them; refitted
+    every ``refit_every`` iterations and whenever the measurements have grown ``refit_growth``
+    times, on at most ``fit_points`` raw measurements or visited cells; docs/estimation.md).
+
+    ``temporal``: the prior in time of a field that moves (``cells`` and ``grid`` only;
+    :mod:`swarmcov.estimation.temporal`): ``"none"`` (unset: a static field), ``"forgetting"``
+    (a random walk of ``process_noise`` prior variance per second) or ``"ou"`` (correlation
+    ``exp(-|t - t'| / time_scale)``); ``time_step`` (seconds, optional) rounds measurement
+    times down to its multiples, one update per step instead of per distinct time.
     """
 
     section: ClassVar[str] = "estimation"
@@ -209,6 +239,46 @@ class EstimationConfig(StageSection):
     kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    hyperparameters: choice("fixed", "marginal_likelihood") = "fixed"  # type: ignore[valid-type]
+    refit_every: integer(1) = 10  # type: ignore[valid-type]
+    refit_growth: GrowthFactor = 2.0
+    fit_points: integer(2) = 300  # type: ignore[valid-type]
+    temporal: choice("none", "forgetting", "ou") | None = None  # type: ignore[valid-type]
+    process_noise: PositiveFloat | None = None
+    time_scale: PositiveFloat | None = None
+    time_step: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _temporal(self) -> EstimationConfig:
+        kind = self.temporal or "none"
+        for key, wanted in (("process_noise", "forgetting"), ("time_scale", "ou")):
+            value = getattr(self, key)
+            if kind == wanted and value is None:
+                raise fail(f"required (a number > 0) when temporal = {wanted!r}", key)
+            if kind != wanted and value is not None:
+                raise fail(
+                    f"given with temporal = {kind!r}; it is read when temporal = {wanted!r}, "
+                    f"got {show(value)}",
+                    key,
+                )
+        if kind == "none" and self.time_step is not None:
+            raise fail(
+                f"given with temporal = 'none'; it is read with a time model, got "
+                f"{show(self.time_step)}",
+                "time_step",
+            )
+        if kind != "none" and self.hyperparameters != "fixed":
+            raise fail(
+                f"{kind!r} works with hyperparameters = 'fixed', got {self.hyperparameters!r}",
+                "temporal",
+            )
+        if kind != "none" and self.method not in ("cells", "grid"):
+            raise fail(
+                f"{kind!r} works with estimation.method 'cells' or 'grid', got method "
+                f"{self.method!r}",
+                "temporal",
+            )
+        return self
 
 
 class PartitionConfig(StageSection):

@@ -10,7 +10,9 @@ Each iteration ``j`` (:meth:`Mission.step`):
 3. **Controller**: every robot's decision and goal (the paper's: MV_i, Bernoulli(MV_i)
    explore/exploit, variance suppression, coinciding goals).
 4. **Planning**: line of sight, else A* waypoints.
-5. **Navigation**: navigator steps until the strategy ends the iteration or the timeout.
+5. **Navigation**: navigator steps until the strategy ends the iteration or the timeout; robots
+   with dynamics (``robots.dynamics``, :mod:`swarmcov.robots.dynamics`) take what their limits
+   allow of the navigator's velocity, projected through the exact safety layer.
 
 :meth:`Mission.observe` runs 1 and 2 and returns the controller's
 :class:`~swarmcov.controllers.Observation`; :meth:`Mission.act` takes a decision and runs 4, 5
@@ -41,7 +43,7 @@ from ..navigation import HRVONavigator, obstacle_segments
 from ..navigation.safety import MARGIN_REL, safe_velocities
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes, segment_clear
-from ..record import METRIC_COLUMNS, Result, provenance
+from ..record import METRIC_COLUMNS, Result, metric_columns, provenance
 from ..seeds import check_seed
 from ..sensing import Measurements
 from ..world.precision import check_precision
@@ -113,7 +115,11 @@ class Mission:
 
         self.field = make("field", c.field.kind, "field.kind", world)
         self.sensor = make("sensor", c.sensing.kind, "sensing.kind", world, self.field)
-        self.truth = self.field(world.centres).reshape(world.shape)
+        # a field that moves (``time_varying``) is called as field(points, t), its sensor as
+        # measure(positions, rng, t=t), and the truth follows the mission's time
+        self.dynamic = bool(getattr(self.field, "time_varying", False))
+        self._truth_t = 0.0
+        self.truth = self._truth_at(0.0)
         self.planner = make("planner", c.planning.method, "planning.method", world)
         self.partition = make(
             "partition", c.partition.method, "partition.method", world, self.planner
@@ -132,8 +138,14 @@ class Mission:
         self.estimator = new_estimator()
         # the estimator's calls in order, for a step's roll-back: (first, end) rows of the
         # recorder's measurements added, None a read of the posterior
-        self._estimator_calls: list[tuple[int, int] | None] = []
+        # (an estimator of a moving field, ``temporal``, takes the times of its measurements,
+        # (first, end, times), and of its reads, a float)
+        self._timed = bool(getattr(self.estimator, "temporal", False))
+        self._estimator_calls: list[Any] = []
         self._broken: str | None = None
+        self.dynamics = make("dynamics", c.robots.dynamics, "robots.dynamics", world)
+        self.dynamics.reset(positions)
+        self.dynamics.record(0)
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
         strategy = c.mission.strategy_name
         self.strategy = registry.get("strategy", strategy, key="mission.strategy").factory(c)
@@ -170,7 +182,7 @@ class Mission:
         self._posterior_stale = False
         # the observation of the iteration under way and what it logs, between observe and act
         self._pending: tuple[Observation, dict[str, np.ndarray]] | None = None
-        self._along: list[Measurements] = []
+        self._along: list[tuple[Measurements, float]] = []  # and their times
 
     # ------------------------------------------------------------------ public view
     @property
@@ -302,16 +314,52 @@ class Mission:
             self.controller,
             self.navigator,
             self.strategy,
+            self.dynamics,
         )
 
-    def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
-        """Record measurements and add them to the estimator."""
+    def _truth_at(self, t: float) -> np.ndarray:
+        w = self.world
+        if not self.dynamic:
+            return self.field(w.centres).reshape(w.shape)
+        return np.asarray(self.field(w.centres, t), dtype=float).reshape(w.shape)
+
+    def _follow_truth(self) -> None:
+        """A time-varying field's truth at the mission's time (kept until the time moves), and
+        the normaliser of ``cost_normalized`` then: the cost of the start positions on it."""
+        t = self._state.time_s
+        if self.dynamic and t != self._truth_t:
+            self.truth, self._truth_t = self._truth_at(t), t
+            start = self.recorder.positions[0]
+            self.recorder.initial_cost = float(coverage_cost(self.world, start, self.truth))
+
+    def _measure(self, positions: np.ndarray) -> Measurements:
+        """The sensor's measurements at ``positions``, at the mission's time."""
+        if self.dynamic:
+            return self.sensor.measure(positions, self.rng, t=self._state.time_s)
+        return self.sensor.measure(positions, self.rng)
+
+    def _add_measurements(
+        self, it: int, robots: Any, points: Any, values: Any, times: Any = None
+    ) -> None:
+        """Record measurements and add them to the estimator (a temporal one with their
+        ``times``, default: the mission's time)."""
         first = len(self.recorder.measurements)
         self.recorder.measured(it, robots, points, values)
-        self._estimator_calls.append((first, len(self.recorder.measurements)))
-        self.estimator.add(points, values)
+        end = len(self.recorder.measurements)
+        if self._timed:
+            if times is None:
+                times = np.full(end - first, self._state.time_s)
+            self._estimator_calls.append((first, end, times))
+            self.estimator.add(points, values, times)
+        else:
+            self._estimator_calls.append((first, end))
+            self.estimator.add(points, values)
 
     def _posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._timed:  # the posterior at the mission's time
+            t = float(self._state.time_s)
+            self._estimator_calls.append(t)
+            return self.estimator.grid_mean_variance(t)
         self._estimator_calls.append(None)
         mean, var = self.estimator.grid_mean_variance()
         return mean, var
@@ -336,6 +384,14 @@ class Mission:
         return observation
 
     def _act(self, decision: Decision | None) -> dict[str, Any]:
+        it = self._begin_act(decision)
+        with self.recorder.timed("navigation"):
+            for _ in self._navigation(it):  # the mission moves the robots itself
+                pass
+        return self._end_act(it)
+
+    def _begin_act(self, decision: Decision | None) -> int:
+        """The decision taken, the iteration's logs and the planning; returns the iteration."""
         assert self._pending is not None  # checked by act(); step() has just observed
         it = self._state.iteration + 1
         s, rec = self._state, self.recorder
@@ -346,17 +402,22 @@ class Mission:
         rec.log(**self._pending[1])
         with rec.timed("planning"):
             self._plan(it)
-        with rec.timed("navigation"):
-            self._navigate(it)
+        return it
+
+    def _end_act(self, it: int) -> dict[str, Any]:
+        """The measurements along the iteration's paths, and its metrics row."""
+        s, rec = self._state, self.recorder
         with rec.timed("estimation"):
             self._measure_along(it)
         s.iteration = it
         self._pending = None
+        self._follow_truth()  # the row's costs and error against the truth of its time
         return rec.row(self)
 
     def _estimate(self, it: int) -> None:
         s = self._state
-        m = self.sensor.measure(s.positions, self.rng)
+        self._follow_truth()
+        m = self._measure(s.positions)
         self._add_measurements(it, m.robots, m.points, m.values)
         self._read_posterior()
         threshold = self.config.mission.var_threshold
@@ -427,8 +488,13 @@ class Mission:
         s.routes = tuple(self.planner.plan_many(s.positions, s.goals))
         self.recorder.routes(it, s.routes)
 
-    def _navigate(self, it: int) -> None:
-        """Navigator steps toward the route waypoints until the strategy ends the iteration."""
+    def _navigation(self, it: int) -> Iterator[np.ndarray]:
+        """Navigator steps toward the route waypoints until the strategy ends the iteration.
+
+        A generator: each step yields the velocities ``(n, 2)`` the robots are to take for
+        ``navigation.dt`` and is sent back where they are then, ``(n, 2)`` world positions
+        (:class:`~swarmcov.robots.Driver`'s robots, moved elsewhere), or None: the mission
+        moves them itself (:meth:`_act`)."""
         s, nc, mc = self._state, self.config.navigation, self.config.mission
         padded = PaddedRoutes(s.routes)
         route_index = np.zeros(len(s.positions), dtype=int)
@@ -451,25 +517,32 @@ class Mission:
             )
             navigator = self._squeezer() if squeeze > 0 else self.navigator
             squeeze -= 1
-            if origin is None:
-                s.velocities = navigator.step(s.positions, s.velocities, preferred)
+            here = s.positions if origin is None else local
+            if self.dynamics.ideal:
+                s.velocities = navigator.step(here, s.velocities, preferred)
                 if navigator is not self.navigator:
-                    s.velocities = self._keep_clear(s.positions, s.velocities)
+                    s.velocities = self._keep_clear(here, s.velocities)
+            else:
+                s.velocities = self._realise(navigator, here, preferred)
+            given = yield s.velocities
+            if given is not None:  # where the robots are, moved by somebody else
+                s.positions = given
+                local = given if origin is None else given - origin
+            elif origin is None:
                 s.positions = s.positions + s.velocities * nc.dt
             else:  # integrated relative to the navigator's origin, rounded to the world's once
-                s.velocities = navigator.step(local, s.velocities, preferred)
-                if navigator is not self.navigator:
-                    s.velocities = self._keep_clear(local, s.velocities)
                 local = local + s.velocities * nc.dt
                 s.positions = origin + local
             s.steps += 1
+            self.dynamics.record(s.steps)
             s.time_s = s.steps * nc.dt
             self.recorder.stepped(it, s.positions, s.goals)
             if cost_every and s.steps % cost_every == 0:
+                self._follow_truth()
                 cost = float(coverage_cost(self.world, s.positions, self.truth))
                 self.recorder.cost(s.steps, s.time_s, cost)
             if every and step % every == 0:
-                self._along.append(self.sensor.measure(s.positions, self.rng))
+                self._along.append((self._measure(s.positions), s.time_s))
             route_index = padded.advance(
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
@@ -557,13 +630,30 @@ class Mission:
             self._squeezing = nav
         return self._squeezing
 
-    def _keep_clear(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    def _realise(self, navigator: Any, here: np.ndarray, preferred: np.ndarray) -> np.ndarray:
+        """One step of robots with dynamics (:mod:`swarmcov.robots.dynamics`): the dynamics
+        turn the navigator's velocities into the centres' within the robots' limits, and the
+        exact safety projection on the real discs (:meth:`_keep_clear`: ``2 r`` between
+        robots, ``r`` from obstacles and walls, as the navigator's own projection keeps) has
+        the last word. ``here``: the centres, relative to the navigator's origin when it has
+        one."""
+        dyn, dt = self.dynamics, self.config.navigation.dt
+        desired = navigator.step(here, self._state.velocities, preferred)
+        radius = self.config.robots.radius
+        velocities = self._keep_clear(here, dyn.propose(desired, dt), radius)
+        dyn.commit(velocities, dt)
+        return velocities
+
+    def _keep_clear(
+        self, positions: np.ndarray, velocities: np.ndarray, keep: float | None = None
+    ) -> np.ndarray:
         """A squeeze step's ``velocities`` scaled down (:func:`~swarmcov.navigation.safety.
         safe_velocities`) so that no robot comes closer than ``r + c`` to an obstacle or the
         domain's walls (nor closer than it already is), the capsules of the obstacles' edges
         exactly, while ``2 r`` is kept between robots: the squeezer's own safety projection keeps
         ``r`` from its obstacles, and a navigator other than HRVO may not know the grown ones.
-        ``positions`` are relative to the navigator's origin when it has one (:meth:`_frame`)."""
+        ``positions`` are relative to the navigator's origin when it has one (:meth:`_frame`);
+        ``keep``: the distance kept from obstacles and walls instead of ``r + c``."""
         kept = getattr(self, "_clear_of", None)
         if kept is None:
             origin, _ = self._frame()
@@ -587,7 +677,7 @@ class Mission:
             domain=domain,
             segments=segments,
             margin_rel=rel,
-            obstacle_radius=rc.radius + rc.clearance,
+            obstacle_radius=rc.radius + rc.clearance if keep is None else keep,
         )
 
     def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
@@ -611,10 +701,11 @@ class Mission:
         """The measurements taken during navigation reach the estimator in one batch."""
         if not self._along:
             return
-        points = np.concatenate([m.points for m in self._along], axis=0)
-        values = np.concatenate([m.values for m in self._along])
-        robots = np.concatenate([m.robots for m in self._along])
-        self._add_measurements(it, robots, points, values)
+        points = np.concatenate([m.points for m, _ in self._along], axis=0)
+        values = np.concatenate([m.values for m, _ in self._along])
+        robots = np.concatenate([m.robots for m, _ in self._along])
+        times = np.concatenate([np.full(len(m.values), t) for m, t in self._along])
+        self._add_measurements(it, robots, points, values, times)
         self._posterior_stale = True
 
     # ------------------------------------------------------------------ results
@@ -644,13 +735,16 @@ class Mission:
         def stack(name: str, dtype: Any, empty: tuple[int, ...]) -> np.ndarray:
             return np.array(logs[name], dtype=dtype) if logs[name] else np.zeros(empty, dtype)
 
-        metrics = {k: np.array([row[k] for row in rec.rows]) for k in METRIC_COLUMNS}
+        columns = metric_columns(rec.rows[0]) if rec.rows else METRIC_COLUMNS
+        metrics = {k: np.array([row[k] for row in rec.rows]) for k in columns}
         extras = {
             "routes": np.array(rec.route_rows, dtype=float).reshape(-1, 5),
             "centroids": stack("centroids", float, shape2),
             "raw_centroids": stack("raw_centroids", float, shape2),
             "moved": stack("moved", bool, (0, n)),
         }
+        if self.dynamics.headings:
+            extras["heading"] = np.array(self.dynamics.headings[: len(rec.positions)])
         history = {
             "generators": stack("generators", float, shape2),
             "labels": stack("labels", np.int32, (0, *world.shape)),
