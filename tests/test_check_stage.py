@@ -30,8 +30,9 @@ KEYS = {
 EXTRA: dict[tuple[str, str], dict[str, Any]] = {("sensor", "footprint"): {"sensing.size": 0.1}}
 #: Built-ins checked under Scenario 1's configuration (a bumps field), which their factories
 #: convert to their own form: their own keys name a file.
-#: (``terrain`` needs no key: its factory reads matplotlib's sample data whatever the table.)
-UNCHOSEN = {("field", "gaussian_mixture"), ("field", "coverage_control"), ("field", "terrain")}
+#: The other fields (terrain, drifting, plume, ...) are checked with a table of their own keys,
+#: at their defaults.
+UNCHOSEN = {("field", "gaussian_mixture"), ("field", "coverage_control")}
 BUILTINS = [(kind, name) for kind in KEYS for name in registry.available(kind)]
 
 
@@ -93,9 +94,10 @@ def test_every_builtin_passes(kind: str, name: str, tmp_path) -> None:
             "noise_variance": noise,
         }
         config = swarmcov.Config.from_dict(data)
-    elif (kind, name) == ("field", "terrain"):  # its own keys only: no bumps
+    elif kind == "field" and name != "bumps" and (kind, name) not in UNCHOSEN:
+        # a table of its own keys (their defaults), no bumps
         data = config.to_dict(resolved=False)
-        data["field"] = {"kind": "terrain", "noise_variance": config.field.noise_variance}
+        data["field"] = {"kind": name, "noise_variance": config.field.noise_variance}
         config = swarmcov.Config.from_dict(data)
     elif (kind, name) not in UNCHOSEN:
         config = config.replace_keys({KEYS[kind]: name, **EXTRA.get((kind, name), {})})
