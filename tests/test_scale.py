@@ -84,6 +84,10 @@ LENGTH_POWER: dict[str, Any] = {
     "estimation.process_noise": 0,  # a field value's variance per second
     "estimation.time_scale": 0,
     "estimation.time_step": 0,
+    "estimation.hyperparameters": None,
+    "estimation.refit_every": 0,  # iterations
+    "estimation.refit_growth": 0,  # a ratio of measurement counts
+    "estimation.fit_points": 0,  # a count
     "partition.generators": None,
     "partition.distance": None,
     "partition.method": None,
@@ -265,8 +269,19 @@ def _run(name: str, f: float, folder: Path) -> swarmcov.Result:
     return _RUNS[name, f]
 
 
+#: Presets whose GP fits its hyperparameters: L-BFGS-B's path through the likelihood is not
+#: scale-equivariant to the last bit, so their scaled runs are compared with a tolerance
+#: (:func:`test_scaled_learned_preset_first_iteration`), not bit for bit.
+LEARNED = tuple(
+    name
+    for name in swarmcov.list_scenarios()
+    if swarmcov.load_scenario(name).estimation.hyperparameters != "fixed"
+)
+EXACT = tuple(name for name in swarmcov.list_scenarios() if name not in LEARNED)
+
+
 def _cases() -> list[Any]:
-    return [pytest.param(name, f) for name in swarmcov.list_scenarios() for f in FACTORS]
+    return [pytest.param(name, f) for name in EXACT for f in FACTORS]
 
 
 @pytest.mark.parametrize(("name", "f"), _cases())
@@ -279,7 +294,7 @@ def test_scaled_preset_is_the_same_run(
 
 
 @pytest.mark.parametrize("f", FACTORS)
-@pytest.mark.parametrize("name", swarmcov.list_scenarios())
+@pytest.mark.parametrize("name", EXACT)
 def test_scaled_preset_first_iteration(
     name: str, f: float, tmp_path_factory: pytest.TempPathFactory
 ) -> None:
@@ -307,6 +322,31 @@ def test_scaled_preset_first_iteration(
     size = max(xmax - xmin, ymax - ymin)
     np.testing.assert_allclose(b.positions[1] / f, a.positions[1], rtol=0, atol=1e-9 * size)
     assert not np.array_equal(a.positions[1], a.positions[0])  # the robots moved
+
+
+@pytest.mark.parametrize("f", FACTORS)
+@pytest.mark.parametrize("name", LEARNED)
+def test_scaled_learned_preset_first_iteration(
+    name: str, f: float, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    """A preset that fits its GP's hyperparameters, scaled by f: the first iteration's
+    measurements exactly, its posterior and goals within 1e-9 (relative to the field's range and
+    the domain's size), the same cells and decisions."""
+    folder = tmp_path_factory.mktemp("scaled")
+    a, b = _run(name, 1.0, folder), _run(name, f, folder)
+    first = a.measurements[:, 0] == 1
+    np.testing.assert_array_equal(b.measurements[first, 4], a.measurements[first, 4])
+    np.testing.assert_array_equal(b.measurements[first, 2:4] / f, a.measurements[first, 2:4])
+    span = float(np.ptp(a.true_field))
+    np.testing.assert_allclose(b.history["mean"][0], a.history["mean"][0], atol=1e-9 * span)
+    np.testing.assert_allclose(
+        b.history["variance"][0], a.history["variance"][0], atol=1e-9 * span**2
+    )
+    np.testing.assert_array_equal(b.history["labels"][0], a.history["labels"][0])
+    np.testing.assert_array_equal(b.explore[0], a.explore[0])
+    xmin, xmax, ymin, ymax = a.world.domain
+    size = max(xmax - xmin, ymax - ymin)
+    np.testing.assert_allclose(b.goals[0] / f, a.goals[0], rtol=0, atol=1e-9 * size)
 
 
 # ------------------------------------------------------------------ the geometry by itself

@@ -94,6 +94,8 @@ def convex_polygons(draw):
     )
     hull = shapely.MultiPoint([(cx + dx, cy + dy) for dx, dy in offsets]).convex_hull
     assume(isinstance(hull, shapely.Polygon) and hull.area > 1e-3)
+    # offsets all to one side can put the hull wholly past the domain, which a world refuses
+    assume(hull.intersects(shapely.box(0.0, 0.0, 1.0, 1.0)))
     return [list(v) for v in hull.exterior.coords[:-1]]
 
 
