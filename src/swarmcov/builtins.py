@@ -67,7 +67,12 @@ def _fitted(config: Any, make: Any) -> Any:
 def _estimator(cls_name: str):
     def factory(config: Any, world: Any) -> Any:
         from . import estimation
+        from .estimation.temporal import temporal_estimator
 
+        method = {"CellGaussianProcess": "cells"}.get(cls_name, cls_name)
+        timed = temporal_estimator(config, method)  # estimation.temporal, when set
+        if timed is not None:
+            return timed
         kernel = config.estimation.kernel
         cls = getattr(estimation, cls_name)
 
@@ -84,7 +89,11 @@ def _grid_estimator(config: Any, world: Any) -> Any:
     them, else its
     default."""
     from .estimation.information import GridGaussianProcess, GridParams
+    from .estimation.temporal import temporal_estimator
 
+    timed = temporal_estimator(config, "grid")  # estimation.temporal, when set
+    if timed is not None:
+        return timed
     e = config.estimation
     params = dict(e.params) if e.method == "grid" else {}
 
@@ -184,6 +193,18 @@ def _hrvo(config: Any, world: Any) -> Any:
     )
 
 
+def _drifting(config: Any, world: Any) -> Any:
+    from .field.drifting import drifting_field
+
+    return drifting_field(config, world)
+
+
+def _plume(config: Any, world: Any) -> Any:
+    from .field.plume import plume_field
+
+    return plume_field(config, world)
+
+
 def _strategy(cls_name: str):
     def factory(config: Any) -> Any:
         from .mission import strategies
@@ -256,6 +277,20 @@ BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
         fields.coverage_control_field,
         None,
         "a CoverageControl environment file's world map (file)",
+    ),
+    (
+        "field",
+        "drifting",
+        _drifting,
+        (".field.drifting", "DriftingParams"),
+        "Gaussian features moving at their own velocities, reflected at the edges",
+    ),
+    (
+        "field",
+        "plume",
+        _plume,
+        (".field.plume", "PlumeParams"),
+        "gas from sources carried by the wind and spread by diffusion",
     ),
     (
         "controller",

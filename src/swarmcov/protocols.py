@@ -59,7 +59,10 @@ __all__ = [
 class Field(Protocol):
     """The true sensory function: ``field(points (q, 2)) -> values (q,)`` float, finite, one
     value per point whatever the other points are. The mission evaluates it once on the grid's
-    cell centres (the truth the metrics compare against); the built-in sensors sample it."""
+    cell centres (the truth the metrics compare against); the built-in sensors sample it. A
+    field that moves sets ``time_varying = True`` and takes ``field(points, t)`` (mission time
+    in seconds): the mission then evaluates it at the times it measures and scores
+    (docs/dynamic.md)."""
 
     def __call__(self, points: np.ndarray) -> np.ndarray: ...
 
@@ -69,7 +72,8 @@ class Sensor(Protocol):
     """``measure(positions (n, 2), rng) -> Measurements(points (q, 2), values (q,), robots
     (q,))`` (:class:`swarmcov.sensing.Measurements`): what the robots at ``positions`` measure
     and which robot (row of ``positions``) took each value. Noise comes from ``rng``, the
-    mission's one generator, so that a seed gives the same measurements."""
+    mission's one generator, so that a seed gives the same measurements. On a field that moves
+    the mission calls ``measure(positions, rng, t=t)``."""
 
     def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements: ...
 
