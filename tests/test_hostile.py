@@ -1782,6 +1782,46 @@ ROWS += [
         _cost_normalized_zero, True),
 ]  # fmt: skip
 
+_RADIO = ("run", *FAST, "--set", "communication.model=disk")
+_RADIO_ERR = r"^swarmcov: error: communication\."
+ROWS += [
+    # the radio: a bad [communication] value, or a sharing that does not fit the model, is
+    # refused in one line before any work
+    Row("radio-unknown-model", "config", ("run", *FAST, "--set", "communication.model=wifi",
+        *_OUT), 2, _RADIO_ERR + r"model: must be one of 'perfect', 'disk'.*, got 'wifi'$",
+        _no_mission),
+    Row("radio-negative-range", "config", (*_RADIO, "--set", "communication.range_m=-1", *_OUT),
+        2, _RADIO_ERR + r"range_m: must be greater than or equal to 0, got -1$", _no_mission),
+    Row("radio-nan-range", "config", (*_RADIO, "--set", "communication.range_m=nan", *_OUT), 2,
+        _RADIO_ERR + r"range_m: .*got nan$", _no_mission),
+    Row("radio-text-range", "config", (*_RADIO, "--set", "communication.range_m='far'", *_OUT),
+        2, _RADIO_ERR + r"range_m: must be a valid number, got 'far'$", _no_mission),
+    Row("radio-loss-above-one", "config", (*_RADIO, "--set", "communication.loss_probability=1.5",
+        *_OUT), 2, _RADIO_ERR + r"loss_probability: must be less than or equal to 1, got 1\.5$",
+        _no_mission),
+    Row("radio-fractional-latency", "config", (*_RADIO, "--set",
+        "communication.latency_steps=0.5", *_OUT), 2,
+        _RADIO_ERR + r"latency_steps: must be a valid integer, got 0\.5$", _no_mission),
+    Row("radio-zero-bandwidth", "config", (*_RADIO, "--set", "communication.bandwidth=0", *_OUT),
+        2, _RADIO_ERR + r"bandwidth: must be greater than or equal to 1, got 0$", _no_mission),
+    Row("radio-blocked-not-bool", "config", (*_RADIO, "--set",
+        "communication.blocked_by_obstacles=1", *_OUT), 2,
+        _RADIO_ERR + r"blocked_by_obstacles: must be a valid boolean, got 1$", _no_mission),
+    Row("radio-unknown-key", "config", (*_RADIO, "--set", "communication.power=3", *_OUT), 2,
+        _RADIO_ERR + r"power: unknown key; allowed keys of \[communication\]: bandwidth, ",
+        _no_mission),
+    Row("radio-range-of-perfect", "config", ("run", *FAST, "--set", "communication.range_m=1",
+        *_OUT), 2, _RADIO_ERR + r"range_m: unknown key; allowed keys of \[communication\]: "
+        r"model$", _no_mission),
+    Row("radio-central-sharing", "config", (*_RADIO, "--set", "estimation.sharing=central",
+        *_OUT), 2, r"^swarmcov: error: estimation\.sharing: 'central' needs communication\."
+        r"model = 'perfect'", _no_mission),
+    Row("radio-flooding-without-radio", "config", ("run", *FAST, "--set",
+        "estimation.sharing=flooding", *_OUT), 2,
+        r"^swarmcov: error: estimation\.sharing: 'flooding' needs a communication model",
+        _no_mission),
+]  # fmt: skip
+
 
 # ----------------------------------------------------------------------------- running
 @pytest.fixture(scope="module")

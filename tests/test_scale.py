@@ -99,6 +99,13 @@ LENGTH_POWER: dict[str, Any] = {
     "controller.threshold": 0,
     "controller.unknown_importance": 0,
     "metrics.cost_every_steps": 0,
+    "estimation.sharing": None,
+    "communication.model": None,
+    "communication.range_m": 1,
+    "communication.loss_probability": 0,
+    "communication.latency_steps": 0,
+    "communication.bandwidth": 0,
+    "communication.blocked_by_obstacles": None,
 }
 
 #: The factors tested: up and down, both exact.

@@ -209,6 +209,36 @@ def _register_baselines() -> None:
     )
 
 
+def _communication(name: str):
+    def factory(config: Any, world: Any) -> Any:
+        from . import communication
+
+        if name == "perfect":
+            return communication.Perfect()
+        return communication.Disk(world, **dict(config.communication.params))
+
+    return factory
+
+
+def _register_communication() -> None:
+    from .communication import DiskParams, PerfectParams
+
+    register(
+        "communication",
+        "perfect",
+        _communication("perfect"),
+        params=PerfectParams,
+        description="every robot knows everything at once (one estimator)",
+    )
+    register(
+        "communication",
+        "disk",
+        _communication("disk"),
+        params=DiskParams,
+        description="links within range_m; loss, latency, bandwidth, walls",
+    )
+
+
 def _register_all() -> None:
     from .controllers.prabowo2019 import Prabowo2019Params
 
@@ -261,6 +291,7 @@ def _register_all() -> None:
         params=GridParams,
         description="GP from per-cell counts and sums, solved when read (tol, variance_tol)",
     )
+    _register_communication()
 
 
 _register_all()

@@ -1,5 +1,5 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
-planners, navigators and strategies.
+planners, navigators, strategies and communication models.
 
 A user adds an implementation from Python and then names it in a scenario file::
 
@@ -39,6 +39,7 @@ KINDS: dict[str, str] = {
     "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
+    "communication": "factory(config, world) -> Model: perfect; links(positions) -> (n, n)",
 }
 """The pluggable kinds and the shape of their factories."""
 

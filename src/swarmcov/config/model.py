@@ -17,6 +17,7 @@ from .schema import (
     DEFAULT_CONTROLLER,
     NOISE_FLOOR,
     SECTIONS,
+    CommunicationConfig,
     ControllerConfig,
     DecisionConfig,
     EstimationConfig,
@@ -68,6 +69,7 @@ class Config(BaseModel):
     planning: PlanningConfig = Field(default_factory=PlanningConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    communication: CommunicationConfig = Field(default_factory=CommunicationConfig)
 
     def __init__(self, /, **data: Any) -> None:
         try:
@@ -176,7 +178,34 @@ class Config(BaseModel):
             raise fail(str(exc), full=True) from None
         return self
 
+    @model_validator(mode="after")
+    def _sharing(self) -> Config:
+        """``estimation.sharing`` fits the communication model: ``"central"`` needs
+        ``perfect`` (one estimator fed by every robot at once), any other needs a radio."""
+        sharing, model = self.estimation.sharing, self.communication.model
+        if sharing == "central" and model != "perfect":
+            raise fail(
+                f"'central' needs communication.model = 'perfect', got communication.model = "
+                f"{model!r}; use 'flooding' (each robot its own estimator)",
+                "estimation.sharing",
+            )
+        if sharing not in (None, "central") and model == "perfect":
+            raise fail(
+                f"{sharing!r} needs a communication model other than 'perfect' (e.g. "
+                "communication.model = 'disk'), got communication.model = 'perfect'",
+                "estimation.sharing",
+            )
+        return self
+
     # ------------------------------------------------------------------ derived
+    @property
+    def sharing(self) -> str:
+        """The estimation sharing in force: ``estimation.sharing``, or the communication
+        model's default (``"central"`` with ``perfect``, ``"flooding"`` with any other)."""
+        if self.estimation.sharing is not None:
+            return self.estimation.sharing
+        return "central" if self.communication.model == "perfect" else "flooding"
+
     @property
     def model_noise_variance(self) -> float:
         """The GP's noise variance: ``estimation.noise_variance``, else ``field.noise_variance``
@@ -220,6 +249,8 @@ class Config(BaseModel):
         derived defaults (the model's noise variance), as written to a run's ``config.toml``."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for key in SECTIONS:
+            if key == "communication" and self.communication.is_default:
+                continue  # the perfect radio is not written: files as before it existed
             out[key] = getattr(self, key).table()
         if resolved:
             out["estimation"]["noise_variance"] = self.model_noise_variance

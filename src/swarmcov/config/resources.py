@@ -50,6 +50,9 @@ NAVIGATOR_BYTES_PER_ROBOT = 32 * _F
 """Navigator state per robot (positions, velocities, grid cells, choice buffers)."""
 NAVIGATOR_BYTES_PER_NEIGHBOR = 10 * _F
 """Navigator per robot and neighbour: its index and its velocity-obstacle region."""
+RADIO_BYTES_PER_ROBOT_MEASUREMENT = 12
+"""The radio's books per robot and measurement (:class:`swarmcov.communication.Network`):
+who holds it, from whom, since when (three int32)."""
 
 _HINTS = {
     "grid": "world.spacing",
@@ -59,6 +62,7 @@ _HINTS = {
     "basis of rank r) or world.spacing",
     "navigator": "navigation.max_neighbors or robots.count",
     "record": "robots.count, mission.iterations or navigation.timeout",
+    "radio": "robots.count, mission.iterations or sensing.every_steps",
 }
 
 
@@ -127,7 +131,10 @@ def estimate_memory(config: Config) -> dict[str, int]:
     the method is the one :func:`swarmcov.estimation.resolve_method` gives), ``navigator`` (per
     robot and
     per neighbour: all other robots unless ``navigation.max_neighbors``) and ``record`` (the
-    per-iteration grids and per-step positions kept for the outputs)."""
+    per-iteration grids and per-step positions kept for the outputs). With a radio
+    (``estimation.sharing`` other than ``"central"``) the estimator counts ``n + 1`` times (the
+    mission's and each robot's) and ``radio`` is the network's books
+    (:data:`RADIO_BYTES_PER_ROBOT_MEASUREMENT` per robot and measurement, and the store)."""
     q = _cells(config)
     n = _robots(config)
     m = measurement_count(config)
@@ -154,7 +161,11 @@ def estimate_memory(config: Config) -> dict[str, int]:
     steps = config.mission.iterations * config.navigation.steps_per_iteration
     record = config.mission.iterations * q * RECORD_BYTES_PER_CELL
     record += (steps + 1) * n * RECORD_BYTES_PER_ROBOT_STEP + m * 4 * _F
-    return {"grid": q * GRID_BYTES_PER_CELL, "estimator": est, "navigator": nav, "record": record}
+    parts = {"grid": q * GRID_BYTES_PER_CELL, "estimator": est, "navigator": nav, "record": record}
+    if config.sharing != "central":  # each robot its own estimator, and the network's books
+        parts["estimator"] = (n + 1) * est
+        parts["radio"] = n * m * RADIO_BYTES_PER_ROBOT_MEASUREMENT + m * 5 * _F
+    return parts
 
 
 def memory_limit() -> int | None:
@@ -306,6 +317,7 @@ _SIZED_BY = {
     ),
     "navigator": ("robots.count", "navigation.max_neighbors"),
     "record": ("robots.count", "mission.iterations", "navigation.timeout", "world.spacing"),
+    "radio": ("robots.count", "mission.iterations", "sensing.every_steps"),
 }
 
 

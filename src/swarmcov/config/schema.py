@@ -65,6 +65,8 @@ __all__ = [
     "NavigationConfig",
     "MissionConfig",
     "MetricsConfig",
+    "CommunicationConfig",
+    "SHARING",
     "SECTIONS",
 ]
 
@@ -76,6 +78,11 @@ a noise-free field, Scenario 1's factor fails at 1e-14 once it holds a few thous
 measurements (round-off then reaches the noise); 1e-10 leaves a margin of 10^4."""
 
 DEFAULT_CONTROLLER = "prabowo2019"
+
+#: ``estimation.sharing``: ``"central"``, one estimator fed by every robot at once (only with
+#: ``communication.model = "perfect"``); ``"flooding"``, each robot its own estimator, the
+#: measurements relayed over the radio's links (:mod:`swarmcov.communication`).
+SHARING = ("central", "flooding")
 
 
 # --------------------------------------------------------------------------- value types
@@ -197,6 +204,9 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+    ``sharing`` (see :data:`SHARING`): how the robots share their measurements; unset, the
+    default of the communication model (``"central"`` with ``perfect``, ``"flooding"`` with
+    any other).
     """
 
     section: ClassVar[str] = "estimation"
@@ -206,6 +216,7 @@ class EstimationConfig(StageSection):
     kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    sharing: choice(*SHARING) | None = None  # type: ignore[valid-type]
 
 
 class PartitionConfig(StageSection):
@@ -351,6 +362,24 @@ class MetricsConfig(Section):
     cost_every_steps: integer(0) = 0  # type: ignore[valid-type]
 
 
+class CommunicationConfig(StageSection):
+    """The radio between the robots: ``model`` names the registered communication model
+    (``"perfect"``, the default: every robot knows everything at once; ``"disk"``: links
+    within ``range_m``, with ``loss_probability``, ``latency_steps``, ``bandwidth`` and
+    ``blocked_by_obstacles``, see :class:`swarmcov.communication.DiskParams`). The table is
+    written to a run's ``config.toml`` only when the model is not ``"perfect"``."""
+
+    section: ClassVar[str] = "communication"
+    stage_kind: ClassVar[str] = "communication"
+    stage_key: ClassVar[str] = "model"
+    model: registered("communication") = "perfect"  # type: ignore[valid-type]
+
+    @property
+    def is_default(self) -> bool:
+        """Whether this is the default table (the perfect model, no parameters)."""
+        return self.model == "perfect" and not self.params
+
+
 SECTIONS: dict[str, type[Section]] = {
     "world": WorldConfig,
     "field": FieldConfig,
@@ -363,6 +392,7 @@ SECTIONS: dict[str, type[Section]] = {
     "planning": PlanningConfig,
     "controller": ControllerConfig,
     "metrics": MetricsConfig,
+    "communication": CommunicationConfig,
 }
 """The tables of a configuration, in the order they are written."""
 

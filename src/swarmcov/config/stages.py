@@ -194,7 +194,7 @@ class StageSection(Section):
 
     def table(self) -> dict[str, Any]:
         out = super().table()
-        out.update((k, _plain_data(v)) for k, v in self.params.items())
+        out.update((k, _plain_data(v)) for k, v in self.params.items() if v is not None)
         return out
 
     def __getattr__(self, name: str) -> Any:

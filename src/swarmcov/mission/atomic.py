@@ -36,7 +36,16 @@ def checkpoint(mission: Mission) -> dict[str, Any]:
         "stages": [
             dict(vars(stage)) if hasattr(stage, "__dict__") else None for stage in m._stages()
         ],
+        "radio": _radio_checkpoint(m),
     }
+
+
+def _radio_checkpoint(m: Mission) -> tuple[Any, ...] | None:
+    """The network's state (copied), the robots' estimator calls, the disagreement rows and
+    the robots' own observations; None without a radio."""
+    if m.network is None or m.robot_estimators is None:
+        return None
+    return (m.network.checkpoint(), m.robot_estimators.checkpoint(), len(m._disagreement), m._views)
 
 
 def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
@@ -51,6 +60,12 @@ def roll_back(mission: Mission, saved: dict[str, Any]) -> None:
         if attributes is not None:
             vars(stage).clear()
             vars(stage).update(attributes)
+    if saved["radio"] is not None:
+        assert m.network is not None and m.robot_estimators is not None
+        network, estimators, rows, m._views = saved["radio"]
+        m.network.restore(network)
+        m.robot_estimators.restore(estimators)  # after the network: it replays its holdings
+        del m._disagreement[rows:]
     n = saved["estimator_calls"]
     if len(m._estimator_calls) > n:  # the call reached the estimator: replay its calls
         del m._estimator_calls[n:]

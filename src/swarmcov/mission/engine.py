@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from .. import registry
+from ..communication.network import Network
+from ..communication.views import RobotEstimators, disagreement, local_views
 from ..config import Config, check_resources
 from ..controllers import Decision, Observation
 from ..estimation import resolve_method
@@ -142,6 +144,15 @@ class Mission:
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
         strategy = _strategy_name(c.mission.strategy)
         self.strategy = registry.get("strategy", strategy, key="mission.strategy").factory(c)
+        self.radio = make("communication", c.communication.model, "communication.model", world)
+        # with a radio (any model but perfect): the network and each robot's own estimator
+        self.network: Network | None = None
+        self.robot_estimators: RobotEstimators | None = None
+        if c.sharing != "central":
+            self.network = Network(self.radio, positions)
+            self.robot_estimators = RobotEstimators(self.network, new_estimator)
+        self._views: tuple[Observation, ...] = ()  # each robot's own, between observe and act
+        self._disagreement: list[float] = []
 
         components = self.planner.labels
         start = self.planner.components_of(positions)
@@ -326,8 +337,43 @@ class Mission:
         decision = None
         if not self._below_threshold:
             with self.recorder.timed("partition"):
-                decision = self.controller.decide(observation, self.rng)
+                if self.network is None:
+                    decision = self.controller.decide(observation, self.rng)
+                else:
+                    decision = self._decide_locally()
         return self._act(decision)
+
+    def _decide_locally(self) -> Decision:
+        """Every robot decides on its own observation (:attr:`local_observations`); only its
+        own goal and decision are kept."""
+        n = len(self._state.positions)
+        goals, explore = np.empty((n, 2)), np.zeros(n, dtype=bool)
+        for i, observation in enumerate(self._views):
+            d = self.controller.decide(observation, self.rng)
+            goals[i], explore[i] = d.goals[i], d.explore[i]
+        return Decision(goals=goals, explore=explore)
+
+    @property
+    def local_observations(self) -> tuple[Observation, ...]:
+        """With a radio (``communication.model`` other than ``"perfect"``), between
+        :meth:`observe` and :meth:`act`: each robot's own observation, what robot ``i``
+        decides on (its own posterior, and its Voronoi cell among the generators it knows);
+        otherwise empty. :meth:`observe` returns the swarm's pooled observation."""
+        return self._views if self._pending is not None else ()
+
+    def _radio_round(self) -> None:
+        """The network's round at the current navigation step (:class:`Network`)."""
+        s = self._state
+        assert self.network is not None
+        self.network.round(s.steps, s.positions, s.goals, s.generators, self.rng)
+
+    def _radio_measured(self, it: int, m: Measurements) -> None:
+        if self.network is None or not len(m.values):
+            return
+        rows = np.column_stack(
+            [np.full(len(m.values), it), m.robots, np.asarray(m.points), m.values]
+        )
+        self.network.measured(rows, self._state.steps)
 
     def _observe(self) -> Observation:
         it = self._state.iteration + 1
@@ -363,6 +409,9 @@ class Mission:
         s = self._state
         m = self.sensor.measure(s.positions, self.rng)
         self._add_measurements(it, m.robots, m.points, m.values)
+        if self.network is not None:  # the round of this step comes after its measurement
+            self._radio_measured(it, m)
+            self._radio_round()
         self._read_posterior()
         threshold = self.config.mission.var_threshold
         max_var = float(s.variance[self.space.reachable_free].max())
@@ -400,7 +449,16 @@ class Mission:
             "mean": s.mean.astype(np.float32),
             "variance": s.variance.astype(np.float32),
         }
-        return self._observation(it, density, robot_comp), history
+        observation = self._observation(it, density, robot_comp)
+        if self.network is not None:
+            self._views = self._local_views(it)
+        return observation, history
+
+    def _local_views(self, it: int) -> tuple[Observation, ...]:
+        """Each robot's own observation (:func:`~swarmcov.communication.views.local_views`)."""
+        views, means = local_views(self, it)
+        self._disagreement.append(disagreement(means, self.world.free))
+        return views
 
     def _observation(self, it: int, density: np.ndarray, robot_comp: np.ndarray) -> Observation:
         s, rc = self._state, self.config.robots
@@ -448,6 +506,8 @@ class Mission:
         mark = s.positions  # the positions REROUTE_STEPS steps ago, for _reroute
         squeeze = 0  # steps left to take with the navigator of no clearance between robots
         for step in range(1, steps + 1):
+            if self.network is not None and step > 1:  # the last step's round: next observe
+                self._radio_round()
             targets = padded.targets(route_index)
             preferred = -nc.k_prop * (s.positions - targets)
             speed = np.linalg.norm(preferred, axis=1, keepdims=True)
@@ -475,6 +535,7 @@ class Mission:
                 self.recorder.cost(s.steps, s.time_s, cost)
             if every and step % every == 0:
                 self._along.append(self.sensor.measure(s.positions, self.rng))
+                self._radio_measured(it, self._along[-1])
             route_index = padded.advance(
                 s.positions, route_index, nc.delta, self.world.obstacle_set, margin
             )
@@ -686,7 +747,17 @@ class Mission:
             history=history,
             provenance=provenance.collect(),
             cost_curve=np.array(rec.cost_rows, dtype=float).reshape(-1, 4),
+            communication=self._communication_arrays(len(rec.rows), len(rec.positions) - 1),
         )
+
+    def _communication_arrays(self, iterations: int, steps: int) -> dict[str, np.ndarray]:
+        """The network's counts (:meth:`Network.arrays`) and the robots' disagreement at each
+        iteration's decision, ``(K,)``; empty without a radio."""
+        if self.network is None:
+            return {}
+        out = self.network.arrays(steps)
+        out["disagreement"] = np.array(self._disagreement[:iterations], dtype=float)
+        return out
 
 
 def run(

@@ -229,6 +229,15 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
         _integers(d / schema.COST, "step", cost["step"])
         cost_curve = np.column_stack([cost[c] for c in schema.COST_COLUMNS])
 
+    communication: dict[str, np.ndarray] = {}
+    if (d / schema.COMMUNICATION).is_file():
+        communication = read_npz(d / schema.COMMUNICATION)
+        dims["S"], dims["n"] = trajectory["positions"].shape[:2]
+        unknown = sorted(set(communication) - {m.name for m in schema.COMMUNICATION_MEMBERS})
+        problems = [f"unknown array {u!r}" for u in unknown]
+        problems += schema.check_members(communication, schema.COMMUNICATION_MEMBERS, dims)
+        _check(d / schema.COMMUNICATION, problems)
+
     core = {m.name for m in schema.TRAJECTORY_MEMBERS}
 
     def clearance(value: float | None) -> float:
@@ -257,6 +266,7 @@ def load_run(directory: str | os.PathLike[str]) -> Result:
         history=history,
         provenance=provenance,
         cost_curve=cost_curve,
+        communication=communication,
     )
     check_run(d, result, read_json(d / schema.SUMMARY), trajectory)  # values, files agreeing
     return result

@@ -33,7 +33,8 @@ class Result:
     empty for a run written before it was recorded. ``provenance`` is JSON data on the software
     and machine that ran the mission (:func:`swarmcov.record.provenance.collect`).
     ``cost_curve (R, 4)``: step, mission time, true and normalised coverage cost every
-    ``metrics.cost_every_steps`` steps (empty when that is 0).
+    ``metrics.cost_every_steps`` steps (empty when that is 0). ``communication``: the radio's
+    message counts (``schema.COMMUNICATION_MEMBERS``; empty with the perfect model).
 
     Results compare with :func:`results_equal` (``==`` is identity).
     """
@@ -60,6 +61,7 @@ class Result:
     history: dict[str, np.ndarray] = field(default_factory=dict)
     provenance: dict[str, Any] = field(default_factory=dict)
     cost_curve: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    communication: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def iterations(self) -> int:
@@ -130,7 +132,7 @@ def result_differences(a: Result, b: Result) -> list[str]:
                 out.append("world: domain or spacing differs")
             elif (d := _array_difference("world.obstacles", x.obstacles, y.obstacles)) is not None:
                 out.append(d)
-        elif f.name in ("metrics", "extras", "history"):
+        elif f.name in ("metrics", "extras", "history", "communication"):
             out += _dict_differences(f.name, x, y)
         elif f.name == "provenance":
             if x != y:

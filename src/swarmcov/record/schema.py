@@ -27,6 +27,8 @@ __all__ = [
     "PROVENANCE",
     "COST",
     "COST_COLUMNS",
+    "COMMUNICATION",
+    "COMMUNICATION_MEMBERS",
     "SNAPSHOT",
     "REQUIRED_FILES",
     "METRIC_COLUMNS",
@@ -57,6 +59,9 @@ PROVENANCE = "provenance.json"
 #: The true coverage cost every ``metrics.cost_every_steps`` steps (when that is set).
 COST = "cost.csv"
 SNAPSHOT = "snapshot.png"
+#: The radio's message counts per robot and step (written with a communication model other
+#: than ``perfect``).
+COMMUNICATION = "communication.npz"
 
 #: Files every run directory has, in the order :meth:`Result.files` gives them.
 REQUIRED_FILES = (CONFIG, SUMMARY, METRICS, MEASUREMENTS, POSTERIOR, TRAJECTORY)
@@ -159,6 +164,20 @@ HISTORY_MEMBERS = (
     Member("labels", ("K", "ny", "nx"), "int32", "robot index per cell, -1 where not free"),
     Member("mean", ("K", "ny", "nx"), "float32", "posterior mean the iteration used"),
     Member("variance", ("K", "ny", "nx"), "float32", "posterior variance the iteration used"),
+)
+
+
+#: ``communication.npz``: every message of the radio (:mod:`swarmcov.communication`).
+COMMUNICATION_MEMBERS = (
+    Member("sent_messages", ("S", "n"), "int64", "messages each robot sent at each step"),
+    Member("lost_messages", ("S", "n"), "int64", "of those, lost on the way"),
+    Member("received_messages", ("S", "n"), "int64", "messages each robot received"),
+    Member("sent_bytes", ("S", "n"), "int64", "bytes each robot sent at each step"),
+    Member("lost_bytes", ("S", "n"), "int64", "of those, lost on the way"),
+    Member("received_bytes", ("S", "n"), "int64", "bytes each robot received"),
+    Member("links", ("S",), "int64", "links of the graph at each step (-1: no round)"),
+    Member("components", ("S",), "int64", "its connected components (-1: no round)"),
+    Member("disagreement", ("K",), "float64", "mean over pairs of the RMSE between means"),
 )
 
 

@@ -92,6 +92,26 @@ def summary(result: Result) -> dict[str, Any]:
         "min_obstacle_clearance": _json_number(result.min_obstacle_clearance),
         "collisions": int(result.collisions),
         "stalled_steps": int(np.sum(m["stalled_steps"])),
+        **_radio_summary(result),
+    }
+
+
+def _radio_summary(result: Result) -> dict[str, Any]:
+    """With a radio (``result.communication``): messages and bytes sent in all and per robot
+    per second of mission time, and the robots' disagreement at the last decision."""
+    c = result.communication
+    if not c:
+        return {}
+    n, seconds = int(result.positions.shape[1]), result.steps * result.config.navigation.dt
+    messages, sent = int(c["sent_messages"].sum()), int(c["sent_bytes"].sum())
+    per = n * seconds if seconds > 0 else math.inf
+    disagreement = c["disagreement"]
+    return {
+        "radio_messages_sent": messages,
+        "radio_bytes_sent": sent,
+        "radio_messages_per_robot_s": messages / per,
+        "radio_bytes_per_robot_s": sent / per,
+        "radio_final_disagreement": float(disagreement[-1]) if len(disagreement) else 0.0,
     }
 
 
@@ -198,6 +218,8 @@ def run_files(result: Result, *, snapshot: bool = True) -> dict[str, bytes]:
         out[schema.PROVENANCE] = json_bytes(result.provenance)
     if len(result.cost_curve):
         out[schema.COST] = cost_csv(result).encode()
+    if result.communication:
+        out[schema.COMMUNICATION] = npz_bytes(**result.communication)
     if snapshot:
         from ..viz import snapshot as draw_snapshot
 
