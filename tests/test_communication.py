@@ -29,6 +29,7 @@ from swarmcov.communication import (
     Network,
     disk_links,
 )
+from swarmcov.communication.network import component_count
 from swarmcov.config import apply_overrides
 from swarmcov.errors import ConfigError
 from swarmcov.scenarios import load_scenario
@@ -102,6 +103,16 @@ def test_links_are_the_pairs_within_range(r):
     assert np.array_equal(links, expected)
     d = squareform(pdist(p))
     assert np.array_equal(links, (d <= r) & ~np.eye(len(p), dtype=bool))
+
+
+@pytest.mark.parametrize("r", [0.0, 0.1, 0.2, 0.3, 2.0])
+def test_components_are_scipys(r):
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    p = np.random.default_rng(11).random((50, 2))
+    links = disk_links(p, r)
+    assert component_count(links) == connected_components(csr_matrix(links), directed=False)[0]
 
 
 def test_walls_and_discs_cut_links():

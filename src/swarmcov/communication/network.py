@@ -31,14 +31,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 __all__ = [
     "BEACON_BYTES",
     "HEADER_BYTES",
     "MEASUREMENT_BYTES",
     "Network",
+    "component_count",
 ]
 
 #: Every message's header: kind (1 byte), flags (1), sender (2), receiver (2), length (2).
@@ -92,7 +91,8 @@ class Network:
         #: one row per round: (step, links, components) and the per-robot counts
         self.rounds: list[tuple[int, int, int]] = []
         self.counts: list[np.ndarray] = []  # (5, n) int64: sent, lost, received msgs; bytes
-        self.last_links = np.zeros((n, n), dtype=bool)
+        # the last round's link graph, its number of links and of connected components
+        self._graph: tuple[np.ndarray, int, int] = (np.zeros((n, n), dtype=bool), 0, n)
 
     # ------------------------------------------------------------------ state
     @property
@@ -119,7 +119,7 @@ class Network:
         )
         small += ("heard_positions", "heard_goals", "heard_generators", "heard_step")
         saved = {k: getattr(self, k).copy() for k in small}
-        saved.update(_m=self._m, rounds=len(self.rounds), last_links=self.last_links)
+        saved.update(_m=self._m, rounds=len(self.rounds), _graph=self._graph)
         return saved
 
     def restore(self, saved: dict[str, Any]) -> None:
@@ -192,7 +192,6 @@ class Network:
         """One round at navigation ``step`` (see the module's docstring)."""
         n, model = self.n, self.model
         links = np.asarray(model.links(positions), dtype=bool)
-        self.last_links = links
         entries = self._new_entries(links, step)
         queue = np.concatenate([self._queue, entries]) if len(entries) else self._queue
         up = links[queue[:, 0], queue[:, 1]]
@@ -224,8 +223,12 @@ class Network:
         self._flight = np.concatenate([self._flight, flight.astype(np.int64)])
         self._payload = np.concatenate([self._payload, payload])
         self._deliver(step, counts)
-        components = connected_components(csr_matrix(links), directed=False)[0] if n else 0
-        self.rounds.append((int(step), int(np.triu(links, 1).sum()), int(components)))
+        if self.rounds and np.array_equal(links, self._graph[0]):
+            n_links, components = self._graph[1], self._graph[2]
+        else:
+            n_links, components = int(links.sum()) // 2, component_count(links)
+            self._graph = (links, n_links, components)
+        self.rounds.append((int(step), n_links, components))
         self.counts.append(counts)
 
     def _new_entries(self, links: np.ndarray, step: int) -> np.ndarray:
@@ -318,6 +321,20 @@ class Network:
         )
         out["links"], out["components"] = links, components
         return out
+
+
+def component_count(links: np.ndarray) -> int:
+    """The number of connected components of the undirected graph ``links (n, n)`` bool: each
+    node's label is the least index it reaches, spread along the links until nothing changes
+    (at most the graph's diameter passes of ``O(n^2)``)."""
+    n = len(links)
+    labels = np.arange(n)
+    while True:
+        heard = np.where(links, labels[None, :], n).min(axis=1, initial=n)
+        new = np.minimum(labels, heard)
+        if np.array_equal(new, labels):
+            return int(len(np.unique(labels)))
+        labels = new
 
 
 def _rank_within(groups: np.ndarray) -> np.ndarray:
