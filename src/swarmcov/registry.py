@@ -1,5 +1,5 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
-planners, navigators, strategies and communication models.
+planners, navigators, strategies, robot dynamics and communication models.
 
 A user adds an implementation from Python and then names it in a scenario file::
 
@@ -14,9 +14,10 @@ A user adds an implementation from Python and then names it in a scenario file::
 or, for an installed package, through the ``swarmcov.plugins`` entry-point group: each entry
 point names a callable that is called once, with no arguments, and registers what it brings.
 
-The configuration takes its choices from here, so an unknown name is an error that lists every
-registered one. What each kind's factory receives and must return is documented in
-``docs/architecture.md`` and in :data:`KINDS`.
+The shipped stages are the table :data:`swarmcov.builtins.BUILTINS`, registered the first time
+the registry is used. The configuration takes its choices from here, so an unknown name is an
+error that lists every registered one. What each kind's factory receives and must return is
+documented in ``docs/architecture.md`` and in :data:`KINDS`.
 """
 
 from __future__ import annotations
@@ -33,15 +34,18 @@ __all__ = ["KINDS", "Entry", "available", "get", "register", "unregister"]
 KINDS: dict[str, str] = {
     "field": "factory(config, world) -> Field: values(points (q, 2)) -> (q,)",
     "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng) -> Measurements",
-    "estimator": "factory(config, world) -> Estimator: add, grid_mean_variance, predict",
+    "estimator": "factory(config, world) -> Estimator: attach_grid, add, grid_mean_variance",
     "partition": "factory(config, world, planner) -> Partition: split(...) -> Cells",
     "controller": "factory(config, world, planner) -> Controller: decide(observation, rng)",
-    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of",
+    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of, "
+    "geodesic_to_cells",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
+    "dynamics": "factory(config, world) -> Dynamics: points, propose, commit (swarmcov.robots)",
     "communication": "factory(config, world) -> Model: perfect; links(positions) -> (n, n)",
 }
-"""The pluggable kinds and the shape of their factories."""
+"""The pluggable kinds and the shape of their factories; the stages' protocols are in
+:mod:`swarmcov.protocols`."""
 
 ENTRY_POINT_GROUP = "swarmcov.plugins"
 

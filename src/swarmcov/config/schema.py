@@ -68,6 +68,7 @@ __all__ = [
     "CommunicationConfig",
     "SHARING",
     "SECTIONS",
+    "STRATEGY_NUMBERS",
 ]
 
 NOISE_FLOOR = 1e-10
@@ -84,11 +85,13 @@ DEFAULT_CONTROLLER = "prabowo2019"
 #: measurements relayed over the radio's links (:mod:`swarmcov.communication`).
 SHARING = ("central", "flooding")
 
+#: The paper's strategy numbers (Algorithm 4) and the registered strategies they stand for:
+#: ``mission.strategy`` takes either, and is stored as the number where there is one.
+STRATEGY_NUMBERS: dict[int, str] = {1: "all_arrived", 2: "majority_arrived"}
+
 
 # --------------------------------------------------------------------------- value types
 def _strategy(value: Any) -> int | str:
-    from ..mission.strategies import STRATEGY_NUMBERS
-
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if isinstance(value, np.integer):
@@ -152,8 +155,8 @@ class SensingConfig(StageSection):
         return self
 
 
-class RobotsConfig(Section):
-    """Swarm size, body radius, clearance margin and start positions.
+class RobotsConfig(StageSection):
+    """Swarm size, body radius, clearance margin, start positions and dynamics.
 
     ``start = "pack"`` places ``count`` robots on a hexagonal lattice of pitch
     ``2 * (radius + clearance)`` nearest to ``center`` (default: the domain centre);
@@ -161,9 +164,16 @@ class RobotsConfig(Section):
     ``positions_file`` (CoverageControl's ``.pos``, one ``x y`` a line, or CSV ``x,y`` with or
     without a header; a relative path in a scenario file is read against its folder) when the
     mission starts, and ``count`` must equal the number of positions in the file.
+
+    ``dynamics`` names the registered robot dynamics (:mod:`swarmcov.robots`):
+    ``"single_integrator"`` (the ideal point, the default), ``"double_integrator"`` (``a_max``)
+    or ``"unicycle"`` (``omega_max``, ``lookahead``, ``heading``); its parameters are further
+    keys of ``[robots]``.
     """
 
     section: ClassVar[str] = "robots"
+    stage_kind: ClassVar[str] = "dynamics"
+    stage_key: ClassVar[str] = "dynamics"
     count: integer(1) = 8  # type: ignore[valid-type]
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
@@ -171,6 +181,13 @@ class RobotsConfig(Section):
     center: Point2 | None = None
     positions: Points2 = ()
     positions_file: text | None = None  # type: ignore[valid-type]
+    dynamics: registered("dynamics") = "single_integrator"  # type: ignore[valid-type]
+
+    def table(self) -> dict[str, Any]:
+        out = super().table()
+        if out.get("dynamics") == "single_integrator":  # the default, written only when chosen
+            del out["dynamics"]  # otherwise: the files of an ideal team stay as they were
+        return out
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:
@@ -334,11 +351,15 @@ class MissionConfig(StageSection):
 
     @classmethod
     def entry_name(cls, value: Any) -> str | None:
-        from ..mission.strategies import STRATEGY_NUMBERS
-
         if isinstance(value, int) and not isinstance(value, bool):
             return STRATEGY_NUMBERS.get(value)
         return value if isinstance(value, str) else None
+
+    @property
+    def strategy_name(self) -> str:
+        """The registered name of the strategy in force (``1`` is ``"all_arrived"``)."""
+        name = self.entry_name(self.strategy)
+        return str(self.strategy) if name is None else name
 
 
 # ----------------------------------------------------------------------------- controller
