@@ -252,8 +252,10 @@ class Config(BaseModel):
             if key == "communication" and self.communication.is_default:
                 continue  # the perfect radio is not written: files as before it existed
             out[key] = getattr(self, key).table()
-        if resolved:
-            out["estimation"]["noise_variance"] = self.model_noise_variance
+        if resolved:  # the derived noise variance in its place among the table's keys
+            est = {**out["estimation"], "noise_variance": self.model_noise_variance}
+            order = [k for k in type(self.estimation).allowed_keys() if k in est]
+            out["estimation"] = {k: est[k] for k in [*order, *(k for k in est if k not in order)]}
         return out
 
     def to_toml(self, seed: int | None = None) -> str:
