@@ -341,3 +341,29 @@ def test_an_interrupted_radio_step_is_rolled_back():
     while not mission.done:
         mission.step()
     assert files_without_clock(mission.result()) == plain
+
+
+def test_a_lossy_late_narrow_radio_through_obstacles_keeps_its_rules():
+    config = _disk(
+        "communication.range_m=0.4",
+        "communication.loss_probability=0.2",
+        "communication.latency_steps=2",
+        "communication.bandwidth=5",
+        "communication.blocked_by_obstacles=true",
+    )
+    mission = swarmcov.Mission(config, seed=7)
+    result = mission.run()
+    c = result.communication
+    assert c["sent_messages"].max() <= 5
+    assert result.collisions == 0
+    model = Disk(mission.world, range_m=0.4, blocked_by_obstacles=True)
+    assert len(mission.world.obstacles)  # scenario 1 has obstacles to block links
+    for t in range(0, result.steps, 7):
+        assert c["links"][t] == np.triu(model.links(result.positions[t]), 1).sum()
+    cut = [
+        np.triu(disk_links(result.positions[t], 0.4), 1).sum() - c["links"][t]
+        for t in range(result.steps)
+    ]
+    assert max(cut) > 0  # the obstacles did cut links
+    # what was lost or is still in flight was never received
+    assert c["received_messages"].sum() <= c["sent_messages"].sum() - c["lost_messages"].sum()
