@@ -32,8 +32,9 @@ from .errors import ConfigError
 __all__ = ["KINDS", "Entry", "available", "get", "register", "unregister"]
 
 KINDS: dict[str, str] = {
-    "field": "factory(config, world) -> Field: values(points (q, 2)) -> (q,)",
-    "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng) -> Measurements",
+    "field": "factory(config, world) -> Field: values(points (q, 2)[, t]) -> (q,)",
+    "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng[, t]) -> "
+    "Measurements",
     "estimator": "factory(config, world) -> Estimator: attach_grid, add, grid_mean_variance",
     "partition": "factory(config, world, planner) -> Partition: split(...) -> Cells",
     "controller": "factory(config, world, planner) -> Controller: decide(observation, rng)",
@@ -41,7 +42,7 @@ KINDS: dict[str, str] = {
     "geodesic_to_cells",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
-    "dynamics": "factory(config, world) -> Dynamics: points, propose, commit (swarmcov.robots)",
+    "dynamics": "factory(config, world) -> Dynamics: reset, propose, commit (swarmcov.robots)",
     "communication": "factory(config, world) -> Model: perfect; links(positions) -> (n, n)",
 }
 """The pluggable kinds and the shape of their factories; the stages' protocols are in

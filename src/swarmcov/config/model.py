@@ -189,6 +189,14 @@ class Config(BaseModel):
                 f"{model!r}; use 'flooding' (each robot its own estimator)",
                 "estimation.sharing",
             )
+        temporal = self.estimation.temporal
+        if model != "perfect" and temporal not in (None, "none"):
+            raise fail(
+                f"{temporal!r} (a field that moves) is not shared over the radio yet: each "
+                f"robot's estimator takes no measurement times; got communication.model = "
+                f"{model!r}",
+                "estimation.temporal",
+            )
         if sharing not in (None, "central") and model == "perfect":
             raise fail(
                 f"{sharing!r} needs a communication model other than 'perfect' (e.g. "
