@@ -75,6 +75,12 @@ def test_sharing_must_fit_the_model():
     with pytest.raises(ConfigError, match=r"^estimation\.sharing: 'flooding' needs a commun"):
         _config("estimation.sharing=flooding")
     assert _disk().sharing == "flooding"
+    with pytest.raises(ConfigError, match=r"^estimation\.temporal: 'forgetting' \(a field that"):
+        _disk(
+            "estimation.method=cells",
+            "estimation.temporal=forgetting",
+            "estimation.process_noise=0.1",
+        )
     assert registry.available("communication")[:2] == ("perfect", "disk")
 
 
