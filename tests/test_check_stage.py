@@ -25,6 +25,7 @@ KEYS = {
     "navigator": "navigation.navigator",
     "strategy": "mission.strategy",
     "dynamics": "robots.dynamics",
+    "communication": "communication.model",
 }
 #: Further keys a built-in needs to be chosen (its required parameters).
 EXTRA: dict[tuple[str, str], dict[str, Any]] = {("sensor", "footprint"): {"sensing.size": 0.1}}
@@ -48,6 +49,7 @@ def test_one_protocol_per_kind_with_the_members_the_mission_calls() -> None:
     )  # fmt: skip
     assert protocols.members(protocols.Estimator) == ("attach_grid", "add", "grid_mean_variance")
     assert protocols.members(protocols.Field) == ("__call__",)
+    assert protocols.members(protocols.Communication) == ("perfect",)
     assert protocols.members(protocols.Dynamics) == (
         "ideal", "headings", "reset", "propose", "commit", "heading", "record",
     )  # fmt: skip
@@ -74,6 +76,7 @@ def test_the_mission_builds_stages_of_every_protocol() -> None:
         "partition": mission.partition, "controller": mission.controller,
         "planner": mission.planner, "navigator": mission.navigator, "strategy": mission.strategy,
         "dynamics": mission.dynamics,
+        "communication": mission.radio,
     }  # fmt: skip
     for kind, stage in stages.items():
         assert isinstance(stage, protocols.PROTOCOLS[kind]), kind
@@ -265,6 +268,21 @@ def _dynamics(name="double_integrator", **changes):
         return _Wrap(inner, **{k: v(inner) for k, v in changes.items()})
 
     return factory
+
+
+def _radio(**changes):
+    """The disk model (range 0.3) with members replaced (``change(inner) -> member``)."""
+
+    def factory(config, world):
+        config = config.replace_keys({"communication.model": "disk", "communication.range_m": 0.3})
+        inner = _builtin("communication", "disk", config, world)
+        return _Wrap(inner, **{k: v(inner) for k, v in changes.items()})
+
+    return factory
+
+
+class _NotPerfect:
+    perfect = False
 
 
 def _clamp_in_place(desired, dt):
@@ -477,6 +495,36 @@ BROKEN = {
         "dynamics",
         _dynamics(name="unicycle", heading=lambda inner: np.zeros(1)),
         r"heading after step 1 has shape \(1,\); must be \(\d+,\)",
+    ),
+    "communication: asymmetric": (
+        "communication",
+        _radio(links=lambda inner: lambda p: np.triu(inner.links(p))),
+        r"links\(positions\) for positions 0 is not symmetric",
+    ),
+    "communication: self": (
+        "communication",
+        _radio(links=lambda inner: lambda p: inner.links(p) | np.eye(len(p), dtype=bool)),
+        "links a robot to itself",
+    ),
+    "communication: dtype": (
+        "communication",
+        _radio(links=lambda inner: lambda p: inner.links(p).astype(float)),
+        "has dtype float64; must be bool",
+    ),
+    "communication: loss": (
+        "communication",
+        _radio(loss_probability=lambda inner: 1.5),
+        r"loss_probability must be a number in \[0, 1\], got 1.5",
+    ),
+    "communication: random": (
+        "communication",
+        _radio(links=lambda inner: lambda p: inner.links(p) & (_global.random() < 0.5)),
+        "not deterministic",
+    ),
+    "communication: members": (
+        "communication",
+        lambda config, world: _NotPerfect(),
+        "must have links, loss_probability, latency_steps, bandwidth",
     ),
     "dynamics: members": (
         "dynamics",

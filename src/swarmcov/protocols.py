@@ -1,4 +1,4 @@
-"""The nine kinds of pluggable stage, one :class:`typing.Protocol` each, with exactly what the
+"""The ten kinds of pluggable stage, one :class:`typing.Protocol` each, with exactly what the
 mission and the built-in stages call on them.
 
 A stage is built by its registry factory (:data:`swarmcov.registry.KINDS`) and called by the
@@ -24,6 +24,8 @@ kind           members
 ``strategy``   ``keeps_decisions``, ``iteration_over(arrived, step)``, ``mission_over(state)``
 ``dynamics``   ``ideal``, ``headings``, ``reset(centres)``, ``propose(desired, dt)``,
                ``commit(realised, dt)``, ``heading``, ``record(step)``
+``communication`` ``perfect``; when not perfect, ``links(positions) -> (n, n)``,
+               ``loss_probability``, ``latency_steps``, ``bandwidth``
 =============  ==========================================================================
 """
 
@@ -42,6 +44,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "PROTOCOLS",
+    "Communication",
     "Controller",
     "Dynamics",
     "Estimator",
@@ -222,6 +225,19 @@ class Dynamics(Protocol):
     def record(self, step: int) -> None: ...
 
 
+@runtime_checkable
+class Communication(Protocol):
+    """The radio (:mod:`swarmcov.communication.models`). ``perfect`` bool: every robot knows
+    everything at once (the mission then runs centralised and calls nothing else). A model
+    that is not perfect also has ``links(positions (n, 2)) -> (n, n)`` bool, symmetric and
+    False on the diagonal (who hears whom at this navigation step), and the message rules
+    ``loss_probability`` (in ``[0, 1]``), ``latency_steps`` (an integer >= 0) and
+    ``bandwidth`` (an integer >= 1, or None: unlimited), which
+    :func:`swarmcov.testing.check_stage` checks too."""
+
+    perfect: bool
+
+
 PROTOCOLS: dict[str, type] = {
     "field": Field,
     "sensor": Sensor,
@@ -232,6 +248,7 @@ PROTOCOLS: dict[str, type] = {
     "navigator": Navigator,
     "strategy": Strategy,
     "dynamics": Dynamics,
+    "communication": Communication,
 }
 """The protocol of each kind of :data:`swarmcov.registry.KINDS`."""
 

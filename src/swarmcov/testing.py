@@ -51,6 +51,7 @@ _DEPENDS = {
     "navigator": ("world",),
     "strategy": (),
     "dynamics": ("world",),
+    "communication": ("world",),
 }
 #: Navigation steps of the navigator's check.
 NAVIGATOR_STEPS = 40
@@ -574,6 +575,58 @@ def _check_dynamics(b: _Bench) -> None:
         b.same("the dynamics' output", first, second)
 
 
+def _check_communication(b: _Bench) -> None:
+    """A perfect model needs nothing more. Any other: its message rules within their ranges,
+    and ``links`` at spread positions and at a few drawn ones a symmetric bool graph, False on
+    the diagonal, the same for two models built alike."""
+    start = _readonly(_spread(b, len(b.mission.state.positions)))
+    n = len(start)
+    rng = b.rng()
+    x0, x1, y0, y1 = b.world.domain
+    cases = [start] + [
+        _readonly(np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)]))
+        for _ in range(3)
+    ]
+    runs = []
+    for model in (b.build(), b.build()):
+        perfect = model.perfect
+        if not isinstance(perfect, bool | np.bool_):
+            b.fail(f"perfect must be a bool, got {type(perfect).__name__}")
+        if perfect:
+            runs.append([np.array(True)])
+            continue
+        missing = [
+            name
+            for name in ("links", "loss_probability", "latency_steps", "bandwidth")
+            if not hasattr(model, name)
+        ]
+        if missing:
+            b.fail(f"a model that is not perfect must have {', '.join(missing)}")
+        loss, latency, bandwidth = model.loss_probability, model.latency_steps, model.bandwidth
+        if isinstance(loss, bool) or not (isinstance(loss, float | int) and 0 <= loss <= 1):
+            b.fail(f"loss_probability must be a number in [0, 1], got {loss!r}")
+        if isinstance(latency, bool) or not (isinstance(latency, int) and latency >= 0):
+            b.fail(f"latency_steps must be an integer >= 0, got {latency!r}")
+        if bandwidth is not None and (
+            isinstance(bandwidth, bool) or not (isinstance(bandwidth, int) and bandwidth >= 1)
+        ):
+            b.fail(f"bandwidth must be an integer >= 1 or None, got {bandwidth!r}")
+        graphs = []
+        for k, positions in enumerate(cases):
+            what = f"links(positions) for positions {k}"
+            graph = b.array(what, b.call(what, model.links, positions), (n, n), "b")
+            if not np.array_equal(graph, graph.T):
+                b.fail(f"{what} is not symmetric: a link is heard both ways or not at all")
+            if graph.diagonal().any():
+                b.fail(f"{what} links a robot to itself (the diagonal must be False)")
+            graphs.append(graph.copy())
+        runs.append(graphs)
+    if len(runs[0]) != len(runs[1]):
+        b.fail("the model's output is not deterministic: two models built alike differ")
+    for first, second in zip(*runs, strict=True):
+        b.same("links(positions)", first, second)
+
+
 _CHECKS: dict[str, Callable[[_Bench], None]] = {
     "field": _check_field,
     "sensor": _check_sensor,
@@ -584,4 +637,5 @@ _CHECKS: dict[str, Callable[[_Bench], None]] = {
     "navigator": _check_navigator,
     "strategy": _check_strategy,
     "dynamics": _check_dynamics,
+    "communication": _check_communication,
 }
