@@ -80,6 +80,10 @@ LENGTH_POWER: dict[str, Any] = {
     "estimation.noise_variance": 0,
     "estimation.tol": 0,
     "estimation.variance_tol": 0,
+    "estimation.hyperparameters": None,
+    "estimation.refit_every": 0,
+    "estimation.refit_growth": 0,
+    "estimation.fit_points": 0,
     "estimation.temporal": None,
     "estimation.process_noise": 0,  # a field value's variance per second
     "estimation.time_scale": 0,
