@@ -65,6 +65,8 @@ __all__ = [
     "NavigationConfig",
     "MissionConfig",
     "MetricsConfig",
+    "CommunicationConfig",
+    "SHARING",
     "SECTIONS",
     "STRATEGY_NUMBERS",
 ]
@@ -77,6 +79,11 @@ a noise-free field, Scenario 1's factor fails at 1e-14 once it holds a few thous
 measurements (round-off then reaches the noise); 1e-10 leaves a margin of 10^4."""
 
 DEFAULT_CONTROLLER = "prabowo2019"
+
+#: ``estimation.sharing``: ``"central"``, one estimator fed by every robot at once (only with
+#: ``communication.model = "perfect"``); ``"flooding"``, each robot its own estimator, the
+#: measurements relayed over the radio's links (:mod:`swarmcov.communication`).
+SHARING = ("central", "flooding")
 
 #: The paper's strategy numbers (Algorithm 4) and the registered strategies they stand for:
 #: ``mission.strategy`` takes either, and is stored as the number where there is one.
@@ -224,6 +231,9 @@ class EstimationConfig(StageSection):
     or ``"marginal_likelihood"`` (learned from the measurements, starting from them; refitted
     every ``refit_every`` iterations and whenever the measurements have grown ``refit_growth``
     times, on at most ``fit_points`` raw measurements or visited cells; docs/estimation.md).
+    ``sharing`` (see :data:`SHARING`): how the robots share their measurements; unset, the
+    default of the communication model (``"central"`` with ``perfect``, ``"flooding"`` with
+    any other).
 
     ``temporal``: the prior in time of a field that moves (``cells`` and ``grid`` only;
     :mod:`swarmcov.estimation.temporal`): ``"none"`` (unset: a static field), ``"forgetting"``
@@ -247,6 +257,7 @@ class EstimationConfig(StageSection):
     process_noise: PositiveFloat | None = None
     time_scale: PositiveFloat | None = None
     time_step: PositiveFloat | None = None
+    sharing: choice(*SHARING) | None = None  # type: ignore[valid-type]
 
     @model_validator(mode="after")
     def _temporal(self) -> EstimationConfig:
@@ -428,6 +439,24 @@ class MetricsConfig(Section):
     cost_every_steps: integer(0) = 0  # type: ignore[valid-type]
 
 
+class CommunicationConfig(StageSection):
+    """The radio between the robots: ``model`` names the registered communication model
+    (``"perfect"``, the default: every robot knows everything at once; ``"disk"``: links
+    within ``range_m``, with ``loss_probability``, ``latency_steps``, ``bandwidth`` and
+    ``blocked_by_obstacles``, see :class:`swarmcov.communication.DiskParams`). The table is
+    written to a run's ``config.toml`` only when the model is not ``"perfect"``."""
+
+    section: ClassVar[str] = "communication"
+    stage_kind: ClassVar[str] = "communication"
+    stage_key: ClassVar[str] = "model"
+    model: registered("communication") = "perfect"  # type: ignore[valid-type]
+
+    @property
+    def is_default(self) -> bool:
+        """Whether this is the default table (the perfect model, no parameters)."""
+        return self.model == "perfect" and not self.params
+
+
 SECTIONS: dict[str, type[Section]] = {
     "world": WorldConfig,
     "field": FieldConfig,
@@ -440,6 +469,7 @@ SECTIONS: dict[str, type[Section]] = {
     "planning": PlanningConfig,
     "controller": ControllerConfig,
     "metrics": MetricsConfig,
+    "communication": CommunicationConfig,
 }
 """The tables of a configuration, in the order they are written."""
 
