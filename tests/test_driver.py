@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fixtures.results import files_without_clock
+from fixtures.results import assert_same_files, files_without_clock
 
 import swarmcov
 from swarmcov.config import apply_overrides
@@ -21,13 +21,6 @@ FAST = ["iterations=3", "navigation.timeout=2.0", "sensing.every_steps=5"]
 
 def _config(*extra: str, scenario: str = "scenario1") -> swarmcov.Config:
     return apply_overrides(load_scenario(scenario), [*FAST, *extra])
-
-
-def _same(a, b) -> None:
-    assert a[0].keys() == b[0].keys()
-    for name in a[0]:
-        assert a[0][name] == b[0][name], name
-    assert a[1] == b[1] and a[2] == b[2]
 
 
 def _ideal(driver: swarmcov.Driver, dt: float) -> np.ndarray:
@@ -55,7 +48,7 @@ def test_an_ideal_simulator_gives_the_mission_bit_for_bit(extra):
     driver = swarmcov.Driver(config, seed=4)
     trajectory = _ideal(driver, config.navigation.dt)
     assert trajectory.tobytes() == plain.positions.tobytes()
-    _same(files_without_clock(plain), files_without_clock(driver.result()))
+    assert_same_files(files_without_clock(plain), files_without_clock(driver.result()))
 
 
 def test_a_double_integrator_team_is_driven_as_the_mission_moves_it():
@@ -198,4 +191,6 @@ def test_bad_poses_are_refused_before_anything_changes(case):
     with pytest.raises(ValueError, match="build it with sensing='external'"):
         driver.update(driver.start_positions, measurements=[[0, 0.5, 0.5, 1.0]])
     _ideal(driver, config.navigation.dt)  # still usable, and the run of a driver never refused
-    _same(files_without_clock(swarmcov.run(config, seed=0)), files_without_clock(driver.result()))
+    assert_same_files(
+        files_without_clock(swarmcov.run(config, seed=0)), files_without_clock(driver.result())
+    )

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 import pytest
-from fixtures.results import files_without_clock
+from fixtures.results import assert_same_files, files_without_clock
 from test_fuzz import (
     FIRST_SEED,
     STALL_BOUND,
@@ -50,20 +50,13 @@ def _config(*extra: str, scenario: str = "scenario2") -> swarmcov.Config:
     return apply_overrides(load_scenario(scenario), [*FAST, *extra])
 
 
-def _same(a, b) -> None:
-    assert a[0].keys() == b[0].keys()
-    for name in a[0]:
-        assert a[0][name] == b[0][name], name
-    assert a[1] == b[1] and a[2] == b[2]
-
-
 # ------------------------------------------------------------------------ configuration
 def test_the_default_is_the_single_integrator_and_writes_the_same_files(tmp_path):
     config = _config()
     assert config.robots.dynamics == "single_integrator"
     named = config.replace_keys({"robots.dynamics": "single_integrator"})
     assert "dynamics" not in config.to_toml() and "dynamics" not in named.to_toml()
-    _same(
+    assert_same_files(
         files_without_clock(swarmcov.run(config, seed=1)),
         files_without_clock(swarmcov.run(named, seed=1)),
     )
@@ -207,7 +200,7 @@ def test_an_interrupted_unicycle_step_is_rolled_back():
         except KeyboardInterrupt:
             pass
     assert calls["n"] > 70
-    _same(plain, files_without_clock(mission.result()))
+    assert_same_files(plain, files_without_clock(mission.result()))
 
 
 # ------------------------------------------------------------------------- random worlds
