@@ -214,6 +214,17 @@ def _strategy(cls_name: str):
     return factory
 
 
+def _communication(name: str):
+    def factory(config: Any, world: Any) -> Any:
+        from . import communication
+
+        if name == "perfect":
+            return communication.Perfect()
+        return communication.Disk(world, **dict(config.communication.params))
+
+    return factory
+
+
 def _dynamics(name: str):
     def factory(config: Any, world: Any) -> Any:
         from .robots import dynamics
@@ -362,6 +373,20 @@ BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
         _dynamics("unicycle"),
         (".robots.dynamics", "UnicycleParams"),
         "differential drive (v, omega), steered by a point ahead (omega_max, lookahead)",
+    ),
+    (
+        "communication",
+        "perfect",
+        _communication("perfect"),
+        (".communication", "PerfectParams"),
+        "every robot knows everything at once (one estimator)",
+    ),
+    (
+        "communication",
+        "disk",
+        _communication("disk"),
+        (".communication", "DiskParams"),
+        "links within range_m; loss, latency, bandwidth, walls",
     ),
 )
 

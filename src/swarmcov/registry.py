@@ -1,5 +1,5 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
-planners, navigators, strategies and robot dynamics.
+planners, navigators, strategies, robot dynamics and communication models.
 
 A user adds an implementation from Python and then names it in a scenario file::
 
@@ -43,6 +43,7 @@ KINDS: dict[str, str] = {
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
     "dynamics": "factory(config, world) -> Dynamics: reset, propose, commit (swarmcov.robots)",
+    "communication": "factory(config, world) -> Model: perfect; links(positions) -> (n, n)",
 }
 """The pluggable kinds and the shape of their factories; the stages' protocols are in
 :mod:`swarmcov.protocols`."""
