@@ -31,7 +31,8 @@ def test_three_examples_are_documented() -> None:
 @pytest.mark.parametrize("index", range(len(STAGES)))
 def test_example_runs(index: int, clean_registry) -> None:
     name = f"{DOC.name} block {BLOCKS.index(STAGES[index]) + 1}"
-    exec(compile(STAGES[index], name, "exec"), {"__name__": "example"})
+    # as written: not under this file's ``from __future__ import annotations``
+    exec(compile(STAGES[index], name, "exec", dont_inherit=True), {"__name__": "example"})
     kind, name = REGISTERED[index]
     assert name in registry.available(kind)
 

@@ -114,6 +114,7 @@ from swarmcov.config import (  # noqa: E402
     WorldConfig,
     read_toml,
 )
+from swarmcov.config.rules import PositiveFloat  # noqa: E402
 from swarmcov.config.schema import SECTIONS  # noqa: E402
 
 FIXTURES = Path(__file__).parent / "fixtures" / "runs"
@@ -204,9 +205,13 @@ def test_types_after_validation():
             "[mission]\ntime_limit_s = 0\n",
             "mission.time_limit_s: must be a finite number > 0, got 0",
         ),
+        (  # a quoted number is text, not a number
+            "[navigation]\nv_max = '0.3'\n",
+            "navigation.v_max: must be a finite number > 0, got '0.3'",
+        ),
         (
             "[controller]\nprobability = 'cubic'\n",
-            "controller.probability: must be 'linear' or 'squared', got 'cubic'",
+            "controller.probability: must be one of 'linear', 'squared', got 'cubic'",
         ),
         (
             "[controller]\ngain = 1\n",
@@ -297,10 +302,64 @@ def test_controller_parameters_validated_against_the_entry(greedy):
     assert str(err.value) == (
         "controller.probability: unknown key; allowed keys of [controller]: gain, mode, name"
     )
-    with pytest.raises(ConfigError, match=r"^controller\.mode: must be 'near' or 'far'"):
+    with pytest.raises(ConfigError, match=r"^controller\.mode: must be one of 'near', 'far'"):
         parse_toml("[controller]\nname = 'greedy'\nmode = 'up'\n")
     with pytest.raises(ConfigError, match=r"^controller\.gain: .*got 'x'"):
         parse_toml("[controller]\nname = 'greedy'\ngain = 'x'\n")
+
+
+class _Frozen:
+    """A navigator with a key of its own, registered as a class (its Params, its factory)."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Params:
+        stiffness: PositiveFloat = 1.0
+
+    def __init__(self, stiffness: float) -> None:
+        self.stiffness = stiffness
+
+    @classmethod
+    def from_config(cls, config, world):
+        return cls(**config.navigation.params)
+
+    def step(self, positions, velocities, preferred):
+        return np.zeros_like(velocities)
+
+
+def test_the_navigators_keys_are_its_own():
+    """HRVO's keys of [navigation] (w, the horizons, the neighbours) are the hrvo navigator's:
+    another navigator refuses them and has its own; the mission's keys serve every navigator,
+    and the default table is written in the order its files always had."""
+    assert list(Config().to_dict()["navigation"]) == [
+        "navigator", "v_max", "k_prop", "w", "dt", "timeout", "delta", "obstacle_horizon_s",
+        "unstick",
+    ]  # fmt: skip
+    hrvo = Config().navigation
+    assert dict(hrvo.params) == {
+        "w": 1.0, "neighbor_distance": None, "max_neighbors": None, "obstacle_horizon_s": 1.0,
+        "robot_horizon_s": None,
+    }  # fmt: skip
+    assert hrvo.w == 1.0 and hrvo.v_max == 0.2  # a key of the navigator, one of the mission
+    entry = registry.register("navigator", "frozen", _Frozen)
+    try:
+        assert entry.params is _Frozen.Params and entry.stage is _Frozen
+        frozen = parse_toml("[navigation]\nnavigator = 'frozen'\nstiffness = 3\nv_max = 0.3\n")
+        assert dict(frozen.navigation.params) == {"stiffness": 3.0}
+        assert frozen.navigation.v_max == 0.3
+        with pytest.raises(ConfigError) as err:
+            parse_toml("[navigation]\nnavigator = 'frozen'\nw = 2.0\n")
+        assert str(err.value) == (
+            "navigation.w: unknown key; allowed keys of [navigation]: delta, dt, k_prop, "
+            "navigator, stiffness, timeout, unstick, v_max"
+        )
+        with pytest.raises(ConfigError, match=r"^navigation\.stiffness: must be a finite number"):
+            parse_toml("[navigation]\nnavigator = 'frozen'\nstiffness = 0\n")
+        # choosing the navigator resets the table's navigator keys to its defaults
+        assert dict(Config().replace_key("navigation.navigator", "frozen").navigation.params) == {
+            "stiffness": 1.0
+        }
+    finally:
+        registry.unregister("navigator", "frozen")
 
 
 def test_switching_controller_resets_its_parameters(greedy):

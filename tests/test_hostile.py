@@ -526,6 +526,15 @@ ROWS = [
     Row("set-robots-positions-wrong-count", "config",
         ("run", "--set", "robots.positions=[[0.5, 0.5]]", "--quiet", "--out", "{tmp}/out"), 2,
         r"^swarmcov: error: robots\.count: must equal the number of robots\.positions"),
+    # a stage's keys are checked by its parameter model's rules before the mission starts
+    Row("set-replan-every-zero-steps", "config",
+        ("run", "--set", "mission.strategy=replan", "--set", "mission.replan_every_steps=0",
+         "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: mission\.replan_every_steps: must be an integer >= 1, got 0$"),
+    Row("set-controller-restarts-boolean", "config",
+        ("run", "--set", "controller.name=clairvoyant", "--set", "controller.restarts=true",
+         "--quiet", "--out", "{tmp}/out"), 2,
+        r"^swarmcov: error: controller\.restarts: must be an integer >= 0, got True$"),
     Row("sweep-grid-unknown-stage", "config", SWEEP_ARGV, 2,
         r"^swarmcov: error: \S+: grid\.partition\.method: value 'nosuch': partition\.method: "
         r"must be one of",
@@ -1619,9 +1628,10 @@ iterations = 1
 def _door_world(ctx: Ctx) -> None:
     """A wall with a door at x = 3 .. 4; the robot below it, its goal above, its route the
     bare goal (the door waypoint passed)."""
-    from swarmcov.builtins import _astar
+    from swarmcov.planning import GridPlanner
 
-    swarmcov.register("planner", "passed-door", lambda c, w: _DoorPlanner(_astar(c, w)))
+    planner = GridPlanner.from_config
+    swarmcov.register("planner", "passed-door", lambda c, w: _DoorPlanner(planner(c, w)))
     swarmcov.register("controller", "goal-above", lambda c, w, p: _GoalAbove())
     ctx.cleanups.append(lambda: swarmcov.registry.unregister("planner", "passed-door"))
     ctx.cleanups.append(lambda: swarmcov.registry.unregister("controller", "goal-above"))

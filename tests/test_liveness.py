@@ -18,10 +18,10 @@ import pytest
 import shapely
 
 import swarmcov
-from swarmcov.builtins import _hrvo
-from swarmcov.config.schema import ROBOT_HORIZON_FACTOR
 from swarmcov.mission.recorder import ISOLATION_RADII, STALL_FRACTION, STALL_WINDOW
 from swarmcov.navigation import HRVONavigator, NavigationSpec, simulate
+from swarmcov.navigation.hrvo import ROBOT_HORIZON_FACTOR, HRVOParams
+from swarmcov.planning import GridPlanner
 
 
 def stalled_steps(spec: NavigationSpec, positions: np.ndarray) -> int:
@@ -125,6 +125,11 @@ def test_scenario3_without_stalls(n, strategy, seed):
 # Scenario 3 runs where a robot, its goal 0.01 to 0.02 away, hovered 20 steps with the paper's
 # unlimited robot horizon (the obstacle horizon 1 s): the cone of a moving robot 6 to 7 radii
 # away, counting collisions at any time, holds every slow velocity toward the goal.
+def _horizon(config):
+    """The robot horizon in force of ``config``'s HRVO navigator (its [navigation] keys)."""
+    return HRVOParams(**config.navigation.params).robot_horizon
+
+
 HOVERED_BEFORE = [(10, 1, 1), (16, 1, 5)]
 
 
@@ -133,7 +138,7 @@ def test_scenario3_robot_horizon_removes_the_hovering(n, strategy, seed):
     """With the default robot horizon (ROBOT_HORIZON_FACTOR obstacle horizons) no robot-step
     stalls; with the unlimited one (robot_horizon_s = inf) the same run stalls."""
     config = _scenario3(n, strategy)
-    assert config.navigation.robot_horizon == ROBOT_HORIZON_FACTOR * 1.0
+    assert _horizon(config) == ROBOT_HORIZON_FACTOR * 1.0
     result = swarmcov.run(config, seed=seed)
     assert int(np.sum(result.metrics["stalled_steps"])) == 0
     assert result.collisions == 0
@@ -144,17 +149,16 @@ def test_scenario3_robot_horizon_removes_the_hovering(n, strategy, seed):
 def test_robot_horizon_follows_the_obstacle_horizon():
     """Unset, the robot horizon is ROBOT_HORIZON_FACTOR obstacle horizons (inf with the paper's
     unlimited obstacle horizon: the regions of the code before); set, it is its own."""
-    nav = _scenario3(4, 1, ("navigation.obstacle_horizon_s=0.5",)).navigation
-    assert nav.robot_horizon == ROBOT_HORIZON_FACTOR * 0.5
-    assert _scenario3(4, 1, ("navigation.obstacle_horizon_s=inf",)).navigation.robot_horizon == (
-        np.inf
+    assert _horizon(_scenario3(4, 1, ("navigation.obstacle_horizon_s=0.5",))) == (
+        ROBOT_HORIZON_FACTOR * 0.5
     )
-    nav = _scenario3(4, 1, ("navigation.robot_horizon_s=3",)).navigation
-    assert nav.robot_horizon == 3.0
+    assert _horizon(_scenario3(4, 1, ("navigation.obstacle_horizon_s=inf",))) == np.inf
+    assert _horizon(_scenario3(4, 1, ("navigation.robot_horizon_s=3",))) == 3.0
     world = swarmcov.World.from_config(_scenario3(4, 1).world)
-    assert _hrvo(_scenario3(4, 1), world).time_horizon == ROBOT_HORIZON_FACTOR * 1.0
+    navigator = HRVONavigator.from_config(_scenario3(4, 1), world)
+    assert navigator.time_horizon == ROBOT_HORIZON_FACTOR * 1.0
     inf = _scenario3(4, 1, ("navigation.obstacle_horizon_s=inf",))
-    assert _hrvo(inf, world).time_horizon is None
+    assert HRVONavigator.from_config(inf, world).time_horizon is None
 
 
 def test_scenario3_stalls_with_the_unlimited_horizon():
@@ -242,9 +246,9 @@ class _GoalAbove:
 
 @pytest.fixture()
 def door_world():
-    from swarmcov.builtins import _astar
-
-    swarmcov.register("planner", "passed-door", lambda c, w: _PassedDoor(_astar(c, w)))
+    swarmcov.register(
+        "planner", "passed-door", lambda c, w: _PassedDoor(GridPlanner.from_config(c, w))
+    )
     swarmcov.register("controller", "goal-above", lambda c, w, p: _GoalAbove())
     yield swarmcov.apply_overrides(
         swarmcov.load_scenario("scenario1"),

@@ -410,8 +410,20 @@ def test_bad_spec_raises(kwargs, key):
 
 
 def test_bad_navigator_inputs_raise():
-    with pytest.raises(ConfigError, match="radius"):
-        HRVONavigator(radius=0.0, v_max=1.0, dt=0.1)
+    # a value the configuration would refuse, given from Python: a caller's ValueError
+    for key, value, rule in (
+        ("radius", 0.0, "a finite number > 0"),
+        ("v_max", float("nan"), "a finite number > 0"),
+        ("dt", True, "a finite number > 0"),
+        ("w", -1.0, "a finite number >= 0"),
+        ("max_neighbors", 1.5, "an integer >= 0"),
+        ("samples", 0, "an integer >= 1"),
+        ("time_horizon", "soon", "a finite number > 0"),
+    ):
+        args = {"radius": 0.1, "v_max": 1.0, "dt": 0.1, key: value}
+        with pytest.raises(ValueError, match=f"^HRVONavigator: {key}: must be {rule}, got") as e:
+            HRVONavigator(**args)
+        assert not isinstance(e.value, ConfigError), key
     nav = HRVONavigator(radius=0.1, v_max=1.0, dt=0.1)
     with pytest.raises(ConfigError, match="preferred"):
         nav.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((2, 2)))

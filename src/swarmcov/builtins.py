@@ -1,282 +1,96 @@
-"""The built-in stages, registered in :mod:`swarmcov.registry` the first time it is used.
+"""The built-in stages: one table, :data:`BUILTINS`, registered in :mod:`swarmcov.registry`
+the first time it is used.
 
-Every factory takes the mission's resolved configuration and world (and, for some kinds, the
-stages built before it) and returns a ready stage; see :data:`swarmcov.registry.KINDS`.
+Each row names a stage class, which owns its parameters (its ``Params``, the keys of its table
+with their rules) and its factory (``from_config(config, world, *stages)``, beside its code;
+see :func:`swarmcov.registry.register`), or a factory function of the same signature. A new
+built-in is one row here.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
-import numpy as np
-
+from .controllers import (
+    UCB,
+    CentralizedCVT,
+    Clairvoyant,
+    ExploreThenExploit,
+    Lloyd,
+    Prabowo2019,
+    Todescato2017,
+)
+from .estimation import (
+    AutoGaussianProcess,
+    CellGaussianProcess,
+    GaussianProcess,
+    GridGaussianProcess,
+)
+from .field import SensoryField
 from .field import factories as fields
+from .mission.replan import ReplanEvery
+from .mission.strategies import AllArrived, MajorityArrived
+from .navigation import HRVONavigator
+from .partition import VoronoiPartition
+from .planning import GridPlanner
 from .registry import register
+from .sensing import FootprintSensor, PointSensor
 
 __all__ = ["BUILTINS"]
 
-
-def _bumps(config: Any, world: Any) -> Any:
-    from .field import SensoryField
-
-    return SensoryField(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
-
-
-def _point_sensor(config: Any, world: Any, field: Any) -> Any:
-    from .sensing import PointSensor
-
-    return PointSensor(field, config.field.noise_variance)
-
-
-def _footprint_sensor(config: Any, world: Any, field: Any) -> Any:
-    from .sensing import FootprintSensor
-
-    sc = config.sensing
-    return FootprintSensor(
-        world,
-        field,
-        config.field.noise_variance,
-        shape=sc.shape,
-        size=sc.size,
-        radius=sc.radius,
-    )
-
-
-def _estimator(cls_name: str):
-    def factory(config: Any, world: Any) -> Any:
-        from . import estimation
-
-        e = config.estimation
-        return getattr(estimation, cls_name)(
-            kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance
-        )
-
-    return factory
-
-
-def _grid_estimator(config: Any, world: Any) -> Any:
-    """The grid estimator with ``estimation.tol`` and ``variance_tol`` when the configuration names
-    them, else its
-    default."""
-    from .estimation.information import GridGaussianProcess, GridParams
-
-    e = config.estimation
-    params = dict(e.params) if e.method == "grid" else {}
-    return GridGaussianProcess(
-        kernel=e.kernel,
-        scale=e.scale,
-        noise_variance=config.model_noise_variance,
-        tol=params.get("tol", GridParams.tol),
-        variance_tol=params.get("variance_tol"),
-    )
-
-
-def _voronoi(config: Any, world: Any, planner: Any) -> Any:
-    from .partition import VoronoiPartition
-
-    p = config.partition
-    return VoronoiPartition(
-        world,
-        planner.labels,
-        generators=p.generators,
-        distance=p.distance,
-        geodesic=planner.geodesic_to_cells,
-        cells=p.cells or "euclidean",
-        geodesic_cells=getattr(planner, "geodesic_voronoi", None),
-    )
-
-
-def _prabowo2019(config: Any, world: Any, planner: Any) -> Any:
-    from .controllers import Prabowo2019
-
-    return Prabowo2019(**dict(config.controller.params))
-
-
-def _baseline(cls_name: str, name: str):
-    """Factory of the baseline controller ``name``: its parameters (when the configuration
-    names it; else its defaults), the partition's relocation distance and the planner's geodesic
-    distances (used when ``partition.distance`` is ``"geodesic"``)."""
-
-    def factory(config: Any, world: Any, planner: Any) -> Any:
-        from . import controllers
-
-        cls = getattr(controllers, cls_name)
-        params = dict(config.controller.params) if config.controller.name == name else {}
-        return cls(
-            **params,
-            distance=config.partition.distance,
-            geodesic=planner.geodesic_to_cells,
-        )
-
-    return factory
-
-
-def _todescato2017(config: Any, world: Any, planner: Any) -> Any:
-    """Todescato et al.'s rule on the cells of the robots' current positions, made by the
-    mission's partition rules (``partition.cells``, ``partition.distance``)."""
-    from .controllers import Todescato2017
-
-    cells = _voronoi(config, world, planner)
-    return Todescato2017(cells, observation_cells=config.partition.generators == "positions")
-
-
-def _replan(config: Any) -> Any:
-    from .mission.replan import replan_factory
-
-    return replan_factory(config)
-
-
-def _astar(config: Any, world: Any) -> Any:
-    from .planning import GridPlanner
-
-    return GridPlanner(world, config.robots.radius, config.robots.clearance)
-
-
-def _hrvo(config: Any, world: Any) -> Any:
-    from .navigation import HRVONavigator, obstacle_segments
-
-    nc, rc = config.navigation, config.robots
-    horizon = float(nc.obstacle_horizon_s)
-    robots = nc.robot_horizon
-    return HRVONavigator(
-        radius=rc.radius,
-        clearance=rc.clearance,
-        v_max=nc.v_max,
-        dt=nc.dt,
-        obstacles=world.obstacles,
-        segments=obstacle_segments(world),
-        domain=world.domain,
-        neighbor_distance=nc.neighbor_distance,
-        max_neighbors=nc.max_neighbors,
-        w=nc.w,
-        time_horizon_obstacles=horizon if math.isfinite(horizon) else None,
-        time_horizon=robots if math.isfinite(robots) else None,
-        origin=(world.domain[0], world.domain[2]),  # relative to the domain's corner
-    )
-
-
-def _strategy(cls_name: str):
-    def factory(config: Any) -> Any:
-        from .mission import strategies
-
-        return getattr(strategies, cls_name)()
-
-    return factory
-
-
-def _params(module: str, name: str) -> Any:
-    from importlib import import_module
-
-    return getattr(import_module(module, __package__), name)
-
-
 #: Every built-in stage, in the order :func:`swarmcov.registry.available` lists them:
-#: ``(kind, name, factory, (module, parameter class) or None, description)``.
-BUILTINS: tuple[tuple[str, str, Any, tuple[str, str] | None, str], ...] = (
-    ("field", "bumps", _bumps, None, "sum of the paper's Gaussian bumps"),
-    ("sensor", "point", _point_sensor, None, "one noisy sample per point"),
-    ("sensor", "footprint", _footprint_sensor, None, "every cell in a window"),
-    ("estimator", "exact", _estimator("GaussianProcess"), None, "exact incremental GP"),
-    ("estimator", "cells", _estimator("CellGaussianProcess"), None, "GP on grid-snapped data"),
-    ("estimator", "auto", _estimator("AutoGaussianProcess"), None, "exact, then cells"),
-    ("partition", "voronoi", _voronoi, None, "grid Voronoi, relocated centroids"),
-    (
-        "controller",
-        "prabowo2019",
-        _prabowo2019,
-        (".controllers", "Prabowo2019Params"),
-        "the paper's explore/exploit rule",
-    ),
-    ("planner", "astar", _astar, None, "line of sight, else A* on the grid"),
-    ("navigator", "hrvo", _hrvo, None, "HRVO with an exact safety stage"),
-    ("strategy", "all_arrived", _strategy("AllArrived"), None, "strategy 1"),
-    ("strategy", "majority_arrived", _strategy("MajorityArrived"), None, "strategy 2"),
+#: ``(kind, name, class or factory, description)``.
+BUILTINS: tuple[tuple[str, str, Any, str], ...] = (
+    ("field", "bumps", SensoryField, "sum of the paper's Gaussian bumps"),
+    ("sensor", "point", PointSensor, "one noisy sample per point"),
+    ("sensor", "footprint", FootprintSensor, "every cell in a window"),
+    ("estimator", "exact", GaussianProcess, "exact incremental GP"),
+    ("estimator", "cells", CellGaussianProcess, "GP on grid-snapped data"),
+    ("estimator", "auto", AutoGaussianProcess, "exact, then cells"),
+    ("partition", "voronoi", VoronoiPartition, "grid Voronoi, relocated centroids"),
+    ("controller", "prabowo2019", Prabowo2019, "the paper's explore/exploit rule"),
+    ("planner", "astar", GridPlanner, "line of sight, else A* on the grid"),
+    ("navigator", "hrvo", HRVONavigator, "HRVO with an exact safety stage"),
+    ("strategy", "all_arrived", AllArrived, "strategy 1"),
+    ("strategy", "majority_arrived", MajorityArrived, "strategy 2"),
     (
         "field",
         "gaussian_mixture",
         fields.gaussian_mixture_field,
-        None,
         "weighted bivariate normal densities (components)",
     ),
-    (
-        "field",
-        "raster",
-        fields.raster_field,
-        None,
-        "a .npy, .csv or .png grid, bilinear (file, extent)",
-    ),
+    ("field", "raster", fields.raster_field, "a .npy, .csv or .png grid, bilinear (file, extent)"),
     (
         "field",
         "coverage_control",
         fields.coverage_control_field,
-        None,
         "a CoverageControl environment file's world map (file)",
     ),
-    (
-        "controller",
-        "clairvoyant",
-        _baseline("Clairvoyant", "clairvoyant"),
-        (".controllers", "ClairvoyantParams"),
-        "Lloyd on the true field",
-    ),
-    (
-        "controller",
-        "lloyd",
-        _baseline("Lloyd", "lloyd"),
-        (".controllers", "LloydParams"),
-        "Lloyd on the posterior mean",
-    ),
-    (
-        "controller",
-        "todescato2017",
-        _todescato2017,
-        (".controllers", "Todescato2017Params"),
-        "explore with probability MV_i^2",
-    ),
-    (
-        "controller",
-        "ucb",
-        _baseline("UCB", "ucb"),
-        (".controllers", "UCBParams"),
-        "Lloyd on mean + beta * std",
-    ),
+    ("controller", "clairvoyant", Clairvoyant, "Lloyd on the true field"),
+    ("controller", "lloyd", Lloyd, "Lloyd on the posterior mean"),
+    ("controller", "todescato2017", Todescato2017, "explore with probability MV_i^2"),
+    ("controller", "ucb", UCB, "Lloyd on mean + beta * std"),
     (
         "controller",
         "explore_then_exploit",
-        _baseline("ExploreThenExploit", "explore_then_exploit"),
-        (".controllers", "ExploreThenExploitParams"),
+        ExploreThenExploit,
         "max-variance exploration, then Lloyd",
     ),
-    (
-        "controller",
-        "centralized_cvt",
-        _baseline("CentralizedCVT", "centralized_cvt"),
-        (".controllers", "CentralizedCVTParams"),
-        "Lloyd on the map sensed so far",
-    ),
+    ("controller", "centralized_cvt", CentralizedCVT, "Lloyd on the map sensed so far"),
     (
         "strategy",
         "replan",
-        _replan,
-        (".mission.replan", "ReplanParams"),
+        ReplanEvery,
         "end each navigation phase after mission.replan_every_steps steps (20)",
     ),
     (
         "estimator",
         "grid",
-        _grid_estimator,
-        (".estimation.information", "GridParams"),
+        GridGaussianProcess,
         "GP from per-cell counts and sums, solved when read (tol, variance_tol)",
     ),
 )
 
 
-for _kind, _name, _factory, _where, _description in BUILTINS:
-    register(
-        _kind,
-        _name,
-        _factory,
-        params=None if _where is None else _params(*_where),
-        description=_description,
-    )
+for _kind, _name, _stage, _description in BUILTINS:
+    register(_kind, _name, _stage, description=_description)

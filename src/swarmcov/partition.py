@@ -21,10 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .config.rules import check_arguments
 from .world import World
 
 __all__ = [
@@ -430,21 +432,18 @@ class VoronoiPartition:
     planner's component labels ``(ny, nx)``.
     """
 
+    @check_arguments
     def __init__(
         self,
         world: World,
         components: np.ndarray,
         *,
-        generators: str = "centroids",
-        distance: str = "geodesic",
+        generators: Literal["centroids", "positions"] = "centroids",
+        distance: Literal["geodesic", "euclidean"] = "geodesic",
         geodesic: GeodesicFn | None = None,
-        cells: str = "euclidean",
+        cells: Literal["euclidean", "geodesic"] = "euclidean",
         geodesic_cells: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
-        if generators not in ("centroids", "positions"):
-            raise ValueError(f"generators: must be 'centroids' or 'positions', got {generators!r}")
-        if cells not in CELLS:
-            raise ValueError(f"cells: must be one of {list(CELLS)}, got {cells!r}")
         if cells == "geodesic" and geodesic_cells is None:
             raise ValueError(
                 'geodesic_cells: a labelling function is required for cells="geodesic"'
@@ -456,6 +455,22 @@ class VoronoiPartition:
         self.generator_rule = generators
         self.distance = distance
         self.geodesic = geodesic
+
+    @classmethod
+    def from_config(cls, config: Any, world: World, planner: Any) -> VoronoiPartition:
+        """The registry's factory (``partition.method = "voronoi"``): ``partition.generators``,
+        ``distance`` and ``cells`` (unset: ``"euclidean"``), the planner's components, its
+        geodesic distances to the cells and (for geodesic cells) its geodesic labelling."""
+        p = config.partition
+        return cls(
+            world,
+            planner.labels,
+            generators=p.generators,
+            distance=p.distance,
+            geodesic=planner.geodesic_to_cells,
+            cells=p.cells or "euclidean",
+            geodesic_cells=getattr(planner, "geodesic_voronoi", None),
+        )
 
     def generators(
         self, iteration: int, positions: np.ndarray, previous_centroids: np.ndarray

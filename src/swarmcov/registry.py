@@ -1,15 +1,37 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
 planners, navigators and strategies.
 
-A user adds an implementation from Python and then names it in a scenario file::
+A user adds an implementation from Python and then names it in a scenario file. A stage is a
+class that owns its parameters: ``Params``, a dataclass (or pydantic model) of its keys with
+their defaults and rules, and ``from_config(config, world, *stages)``, the factory the mission
+calls, which reads them from the stage's table (``config.controller.params``)::
 
+    import dataclasses
     import swarmcov
+    from swarmcov.config.rules import NonNegativeFloat
 
-    def make_greedy(config, world, **stages):
-        return GreedyController(...)
+    @dataclasses.dataclass(frozen=True)
+    class GreedyParams:
+        beta: NonNegativeFloat = 1.0        # [controller] beta = ..., checked by the config
 
-    swarmcov.register("controller", "greedy", make_greedy)
-    config = swarmcov.load_scenario("scenario1").replace_key("controller.name", "greedy")
+    class Greedy:
+        Params = GreedyParams
+
+        def __init__(self, beta=1.0): ...
+
+        @classmethod
+        def from_config(cls, config, world, planner):
+            return cls(**config.controller.params)
+
+        def decide(self, observation, rng): ...
+
+    swarmcov.register("controller", "greedy", Greedy)
+    config = swarmcov.load_scenario("scenario1").replace_keys(
+        {"controller.name": "greedy", "controller.beta": 2.0}
+    )
+
+Any callable ``factory(config, world, *stages)`` registers as well, with ``params=`` its keys'
+class when it has any (``swarmcov.register("controller", "mine", make_mine)``).
 
 or, for an installed package, through the ``swarmcov.plugins`` entry-point group: each entry
 point names a callable that is called once, with no arguments, and registers what it brings.
@@ -49,13 +71,16 @@ ENTRY_POINT_GROUP = "swarmcov.plugins"
 @dataclass(frozen=True)
 class Entry:
     """A registered implementation: its ``factory`` and, optionally, ``params``: a class whose
-    keyword arguments are the implementation's configuration keys (validated by the config)."""
+    keyword arguments are the implementation's configuration keys (validated by the config),
+    and ``stage``: the class registered, when a class was (``factory`` is its ``from_config``).
+    """
 
     kind: str
     name: str
     factory: Callable[..., Any]
     params: type | None = None
     description: str = ""
+    stage: type | None = None
 
 
 _REGISTRY: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
@@ -78,8 +103,18 @@ def register(
 ) -> Entry:
     """Register ``factory`` as the ``kind`` implementation called ``name``.
 
+    ``factory`` is called as ``factory(config, world, *stages)`` (see :data:`KINDS`); a class
+    with a ``from_config`` classmethod registers that classmethod, and its ``Params`` attribute
+    is its ``params`` unless ``params`` is given. ``params``: the class of the stage's keys
+    (their defaults and rules), which the configuration validates the stage's table against.
     Registering a name twice is an error unless ``replace=True``. Returns the entry.
     """
+    stage = None
+    from_config = getattr(factory, "from_config", None)
+    if isinstance(factory, type) and callable(from_config):
+        stage = factory
+        params = params if params is not None else getattr(stage, "Params", None)
+        factory = from_config
     _check_kind(kind)
     if not isinstance(name, str) or not name or name != name.strip():
         raise ValueError(f"register: name must be a non-empty string, got {name!r}")
@@ -90,7 +125,7 @@ def register(
         raise ValueError(
             f"register: a {kind} named {name!r} is already registered; pass replace=True"
         )
-    entry = Entry(kind, name, factory, params, description)
+    entry = Entry(kind, name, factory, params, description, stage)
     _REGISTRY[kind][name] = entry
     return entry
 

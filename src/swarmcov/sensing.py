@@ -18,10 +18,11 @@ Shapes: positions ``(n, 2)``; measurements ``points (q, 2)``, ``values (q,)``, `
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from .config.rules import NonNegativeFloat, PositiveFloat, check_arguments
 from .world import World
 
 __all__ = ["FootprintSensor", "Measurements", "PointSensor", "Sensor"]
@@ -44,12 +45,6 @@ class Sensor(Protocol):
     def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements: ...
 
 
-def _noise(noise_variance: float) -> float:
-    if not (np.isfinite(noise_variance) and noise_variance >= 0):
-        raise ValueError(f"noise_variance: must be finite and >= 0, got {noise_variance}")
-    return float(noise_variance)
-
-
 class PointSensor:
     """The field at each robot plus independent Gaussian noise of ``noise_variance``.
 
@@ -57,9 +52,15 @@ class PointSensor:
     number is drawn.
     """
 
-    def __init__(self, field, noise_variance: float) -> None:
+    @check_arguments
+    def __init__(self, field, noise_variance: NonNegativeFloat) -> None:
         self.field = field
-        self.noise_variance = _noise(noise_variance)
+        self.noise_variance = float(noise_variance)
+
+    @classmethod
+    def from_config(cls, config: Any, world: World, field: Any) -> PointSensor:
+        """The registry's factory (``sensing.kind = "point"``): ``field.noise_variance``."""
+        return cls(field, config.field.noise_variance)
 
     def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
         points = np.asarray(positions, dtype=float).reshape(-1, 2)
@@ -78,32 +79,44 @@ class FootprintSensor:
     grid). Measurements are ordered robot by robot, cells in C order within a window.
     """
 
+    @check_arguments
     def __init__(
         self,
         world: World,
         field,
-        noise_variance: float,
+        noise_variance: NonNegativeFloat,
         *,
-        shape: str = "square",
-        size: float | None = None,
-        radius: float | None = None,
+        shape: Literal["square", "disc"] = "square",
+        size: PositiveFloat | None = None,
+        radius: PositiveFloat | None = None,
     ) -> None:
-        if shape not in ("square", "disc"):
-            raise ValueError(f"shape: must be 'square' or 'disc', got {shape!r}")
         given = size if shape == "square" else radius
-        half = None if given is None else (given / 2.0 if shape == "square" else given)
-        if half is None or not (np.isfinite(half) and half > 0):
+        if given is None:
             what = "size" if shape == "square" else "radius"
-            raise ValueError(f"{what}: must be a finite number > 0 for a {shape} footprint")
+            raise ValueError(f"FootprintSensor: {what}: required for a {shape} footprint")
         self.world = world
         self.shape = shape
-        self.half = float(half)
-        self.noise_variance = _noise(noise_variance)
+        self.half = float(given / 2.0 if shape == "square" else given)
+        self.noise_variance = float(noise_variance)
         self.truth = np.asarray(field(world.centres), dtype=float).reshape(world.shape)
         h = world.spacing
         k = int(np.ceil(self.half / h)) + 1
         di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1))
         self._di, self._dj = dj.ravel(), di.ravel()  # rows (y) then columns (x), C order
+
+    @classmethod
+    def from_config(cls, config: Any, world: World, field: Any) -> FootprintSensor:
+        """The registry's factory (``sensing.kind = "footprint"``): ``field.noise_variance``
+        and ``sensing.shape``, ``size``, ``radius``."""
+        sc = config.sensing
+        return cls(
+            world,
+            field,
+            config.field.noise_variance,
+            shape=sc.shape,
+            size=sc.size,
+            radius=sc.radius,
+        )
 
     def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
         w = self.world

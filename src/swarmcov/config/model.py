@@ -12,7 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .. import registry
 from ..errors import ConfigError
-from .rules import fail, show, text, to_config_error
+from .rules import Text, fail, show, to_config_error
 from .schema import (
     DEFAULT_CONTROLLER,
     NOISE_FLOOR,
@@ -55,8 +55,8 @@ class Config(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    name: text = "custom"  # type: ignore[valid-type]
-    description: text = ""  # type: ignore[valid-type]
+    name: Text = "custom"
+    description: Text = ""
     world: WorldConfig = Field(default_factory=WorldConfig)
     field: FieldConfig = Field(default_factory=FieldConfig)
     robots: RobotsConfig = Field(default_factory=RobotsConfig)

@@ -145,11 +145,9 @@ def estimate_memory(config: Config) -> dict[str, int]:
         est = _grid_bytes(config)
     else:
         est = 0
-    k = (
-        n - 1
-        if config.navigation.max_neighbors is None
-        else min(config.navigation.max_neighbors, n - 1)
-    )
+    # the hrvo navigator's neighbour limit; any other navigator is counted with every robot
+    limit = config.navigation.params.get("max_neighbors")
+    k = n - 1 if limit is None else min(limit, n - 1)
     nav = n * (NAVIGATOR_BYTES_PER_ROBOT + NAVIGATOR_BYTES_PER_NEIGHBOR * max(k, 0))
     steps = config.mission.iterations * config.navigation.steps_per_iteration
     record = config.mission.iterations * q * RECORD_BYTES_PER_CELL

@@ -3,16 +3,34 @@ validation errors into one line ``section.key: <rule>, got <value>``.
 
 Each annotated type carries a :class:`Rule`, the allowed values in words; whatever check fails
 on a key, the message states that rule, so a key's message is written once, next to its type.
-A check that needs its own words (a cross-key rule, a registry name) raises :func:`fail`.
+A ``Literal[...]`` of strings is its own rule (``one of 'a', 'b'``). A check that needs its own
+words (a cross-key rule, a registry name) raises :func:`fail`.
+
+The types are module-level aliases (``Count``, ``Natural``, ``PositiveFloat``, ``Text``, ...),
+so that a parameter model of a stage declares its keys with them as plain annotations, and the
+same rule checks a key of a scenario file and an argument given from Python
+(:func:`check_arguments`).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 from collections.abc import Callable, Iterable, Mapping
-from typing import Annotated, Any, get_args
+from typing import (
+    Annotated,
+    Any,
+    Literal,
+    TypeVar,
+    cast,
+    get_args,
+    get_origin,
+    get_type_hints,
+)
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, Field, TypeAdapter, ValidationError
 from pydantic_core import PydanticCustomError
 
 from ..errors import ConfigError
@@ -22,9 +40,21 @@ __all__ = [
     "fail",
     "format_error",
     "to_config_error",
+    "check_arguments",
     "show",
     "PositiveFloat",
     "NonNegativeFloat",
+    "Count",
+    "Natural",
+    "HorizonSeconds",
+    "Text",
+    "Rows2",
+    "Rows3Obstacles",
+    "Rows3Bumps",
+    "Rows4Rectangles",
+    "Rows5Walls",
+    "Point2",
+    "Domain",
     "integer",
     "choice",
     "rows",
@@ -77,8 +107,8 @@ def _plain(value: Any) -> Any:
 
 def _number(value: Any) -> Any:
     value = _plain(value)
-    if isinstance(value, bool):
-        raise ValueError("a boolean is not a number")
+    if isinstance(value, (bool, str, bytes)):
+        raise ValueError("not a number")  # (pydantic would read "0.3" as 0.3)
     return value
 
 
@@ -150,8 +180,20 @@ NonNegativeFloat = Annotated[
 ]
 
 
+Count = Annotated[
+    int, BeforeValidator(_integral), Field(strict=True, ge=1), Rule("an integer >= 1")
+]
+"""An integer >= 1 (an integral float such as ``3.0`` is taken as ``3``)."""
+Natural = Annotated[
+    int, BeforeValidator(_integral), Field(strict=True, ge=0), Rule("an integer >= 0")
+]
+"""An integer >= 0 (an integral float is taken as its integer)."""
+
+
 def integer(minimum: int) -> Any:
-    """An integer ``>= minimum`` (an integral float such as ``3.0`` is taken as ``3``)."""
+    """An integer ``>= minimum`` (an integral float such as ``3.0`` is taken as ``3``); the
+    schema's own keys use :data:`Count` and :data:`Natural`, which type checkers read as
+    types."""
     return Annotated[
         int,
         BeforeValidator(_integral),
@@ -161,7 +203,8 @@ def integer(minimum: int) -> Any:
 
 
 def choice(*allowed: str) -> Any:
-    """One of the strings ``allowed``."""
+    """One of the strings ``allowed``; the schema's own keys are ``Literal[...]``, which type
+    checkers read as types and whose rule is the same (``one of 'a', 'b'``)."""
     words = ", ".join(repr(a) for a in allowed)
 
     def check(value: Any) -> str:
@@ -200,13 +243,36 @@ Rows3Bumps = Annotated[
     BeforeValidator(_float_rows(3)),
     Rule("a list of [x, y, weight]"),
 ]
+Rows4Rectangles = Annotated[
+    tuple[tuple[float, ...], ...],
+    BeforeValidator(_float_rows(4)),
+    Rule("a list of [xmin, ymin, xmax, ymax]"),
+]
+Rows5Walls = Annotated[
+    tuple[tuple[float, ...], ...],
+    BeforeValidator(_float_rows(5)),
+    Rule("a list of [x0, y0, x1, y1, width]"),
+]
 Point2 = Annotated[tuple[float, ...], BeforeValidator(_float_point(2)), Rule("[x, y]")]
 Domain = Annotated[
     tuple[float, ...], BeforeValidator(_float_point(4)), Rule("[xmin, xmax, ymin, ymax]")
 ]
 
 
-text = Annotated[str, BeforeValidator(_string), Rule("a string")]
+def _horizon(value: Any) -> Any:
+    value = _plain(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError("not a number")
+    return value
+
+
+HorizonSeconds = Annotated[
+    float, BeforeValidator(_horizon), Field(gt=0), Rule("a number > 0 (seconds), or inf")
+]
+"""A time horizon in seconds: a number > 0, or ``inf`` (no horizon)."""
+
+Text = Annotated[str, BeforeValidator(_string), Rule("a string")]
+text = Text  # its former name
 
 
 # ------------------------------------------------------------------------------- messages
@@ -254,14 +320,41 @@ def _allowed_keys(owner: type | None) -> list[str]:
     return list(getattr(owner, "model_fields", {}))
 
 
+def _literal_rule(annotation: Any) -> Rule | None:
+    """``one of 'a', 'b'`` for ``Literal["a", "b"]`` (also inside ``Optional``)."""
+    for ann in (annotation, *get_args(annotation)):
+        if get_origin(ann) is Literal:
+            return Rule(f"one of {', '.join(repr(a) for a in get_args(ann))}")
+    return None
+
+
+def annotation_rule(annotation: Any) -> Rule | None:
+    """The :class:`Rule` of a type (``Annotated[..., Rule]``, also inside ``Optional``), or of
+    a ``Literal``; ``None`` for a type without one."""
+    for ann in (annotation, *get_args(annotation)):
+        for meta in getattr(ann, "__metadata__", ()):
+            if isinstance(meta, Rule):
+                return meta
+    return _literal_rule(annotation)
+
+
+def _dataclass_rule(model: type | None, loc: tuple[Any, ...]) -> Rule | None:
+    """The rule of field ``loc[0]`` of a (standard library) dataclass ``model``."""
+    if not (dataclasses.is_dataclass(model) and loc and isinstance(loc[0], str)):
+        return None
+    hints = get_type_hints(model, include_extras=True)
+    return annotation_rule(hints[loc[0]]) if loc[0] in hints else None
+
+
 def _rule_of(info: Any) -> Rule | None:
-    """The :class:`Rule` of a field, also inside ``Optional[Annotated[..., Rule]]``."""
+    """The :class:`Rule` of a field, also inside ``Optional[Annotated[..., Rule]]``, or the
+    rule of a ``Literal``."""
     if info is None:
         return None
     found = [m for m in info.metadata if isinstance(m, Rule)]
     for arg in get_args(info.annotation):
         found += [m for m in getattr(arg, "__metadata__", ()) if isinstance(m, Rule)]
-    return found[0] if found else None
+    return found[0] if found else _literal_rule(info.annotation)
 
 
 def format_error(error: Mapping[str, Any], model: type | None, prefix: tuple[Any, ...] = ()) -> str:
@@ -290,6 +383,8 @@ def format_error(error: Mapping[str, Any], model: type | None, prefix: tuple[Any
         return f"{path}: required"
     info, _, depth = _walk(model, loc)
     rule = _rule_of(info)
+    if rule is None and (rule := _dataclass_rule(model, loc)) is not None:
+        depth = 1
     if rule is not None:
         return f"{_path(prefix + loc[:depth])}: must be {rule.text}, got {show(value)}"
     msg = str(error.get("msg", "is invalid"))
@@ -305,3 +400,55 @@ def to_config_error(
     """The first error of ``exc`` as a one-line :class:`ConfigError`."""
     errors = exc.errors(include_url=False)
     return ConfigError(format_error(errors[0], model, prefix) if errors else str(exc))
+
+
+# ------------------------------------------------------------------- arguments from Python
+_ADAPTERS: dict[int, tuple[Any, TypeAdapter[Any]]] = {}
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def check_value(
+    annotation: Any, value: Any, where: str, error: type[Exception] = ValueError
+) -> Any:
+    """``value`` checked against the rule of ``annotation`` (a type of this module, a
+    ``Literal``, either ``| None``) and converted as a key of a scenario file would be
+    (``np.float64(2)`` -> ``2.0``); a bad value raises ``error`` with one line
+    ``where: must be <rule>, got <value>``."""
+    kept = _ADAPTERS.get(id(annotation))
+    if kept is None or kept[0] is not annotation:
+        kept = _ADAPTERS[id(annotation)] = (annotation, TypeAdapter(annotation))
+    try:
+        return kept[1].validate_python(value)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        ctx = err.get("ctx") or {}
+        if err.get("type") == "swarmcov" and not ctx.get("key"):
+            raise error(f"{where}: {ctx['text']}") from None
+        rule = annotation_rule(annotation)
+        what = rule.text if rule is not None else str(err.get("msg", "valid"))
+        raise error(f"{where}: must be {what}, got {show(value)}") from None
+
+
+def check_arguments(func: F) -> F:
+    """Decorate a stage's ``__init__`` (or any function): every argument given for a parameter
+    annotated with a type of this module (or a ``Literal``) is checked against its rule, as the
+    key of a scenario file it stands for is, and arrives converted; a bad one raises
+    ``ValueError`` (a caller's error, see :mod:`swarmcov.errors`) with one line
+    ``Class: name: must be <rule>, got <value>``. Defaults are not checked."""
+    signature = inspect.signature(func)
+    owner = func.__qualname__.split(".")[0]
+    checked: dict[str, Any] | None = None  # the annotated parameters, read at the first call
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        nonlocal checked
+        if checked is None:
+            hints = get_type_hints(func, include_extras=True)
+            checked = {k: a for k, a in hints.items() if k != "return" and annotation_rule(a)}
+        bound = signature.bind(*args, **kwargs)
+        for name, value in bound.arguments.items():
+            if name in checked:
+                bound.arguments[name] = check_value(checked[name], value, f"{owner}: {name}")
+        return func(*bound.args, **bound.kwargs)
+
+    return cast(F, wrapper)

@@ -9,7 +9,7 @@ user is accepted. Errors are :class:`~swarmcov.errors.ConfigError` with one line
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import (
@@ -21,6 +21,8 @@ from pydantic import (
 from .. import registry
 from ..errors import ConfigError
 from .rules import (
+    Count,
+    Natural,
     NonNegativeFloat,
     Point2,
     PositiveFloat,
@@ -28,13 +30,11 @@ from .rules import (
     Rows3Bumps,
     Rows3Obstacles,
     Rule,
-    choice,
+    Text,
     fail,
-    integer,
     show,
-    text,
 )
-from .stages import Params, Section, StageSection, registered
+from .stages import Params, Section, StageSection
 from .world_schema import (  # noqa: F401  (Polygons: the type of world.polygons, shared)
     FIELD_KIND_KEYS,
     MAX_FIELD_WEIGHT,
@@ -46,7 +46,6 @@ from .world_schema import (  # noqa: F401  (Polygons: the type of world.polygons
 
 __all__ = [
     "NOISE_FLOOR",
-    "ROBOT_HORIZON_FACTOR",
     "MAX_FIELD_WEIGHT",
     "DEFAULT_CONTROLLER",
     "Params",
@@ -102,14 +101,6 @@ def _strategy(value: Any) -> int | str:
     raise fail(f"must be {listed} or one of {', '.join(repr(n) for n in names)}, got {show(value)}")
 
 
-def _horizon(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError("not a number")
-    return value
-
-
 Obstacles = Rows3Obstacles
 Bumps = Rows3Bumps
 Points2 = Rows2
@@ -133,9 +124,9 @@ class SensingConfig(StageSection):
     section: ClassVar[str] = "sensing"
     stage_kind: ClassVar[str] = "sensor"
     stage_key: ClassVar[str] = "kind"
-    kind: registered("sensor") = "point"  # type: ignore[valid-type]
-    every_steps: integer(0) = 0  # type: ignore[valid-type]
-    shape: choice("square", "disc") = "square"  # type: ignore[valid-type]
+    kind: str = "point"
+    every_steps: Natural = 0
+    shape: Literal["square", "disc"] = "square"
     size: PositiveFloat | None = None
     radius: PositiveFloat | None = None
 
@@ -160,13 +151,13 @@ class RobotsConfig(Section):
     """
 
     section: ClassVar[str] = "robots"
-    count: integer(1) = 8  # type: ignore[valid-type]
+    count: Count = 8
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
-    start: choice("pack", "positions", "file") = "pack"  # type: ignore[valid-type]
+    start: Literal["pack", "positions", "file"] = "pack"
     center: Point2 | None = None
     positions: Points2 = ()
-    positions_file: text | None = None  # type: ignore[valid-type]
+    positions_file: Text | None = None
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:
@@ -205,8 +196,8 @@ class EstimationConfig(StageSection):
     section: ClassVar[str] = "estimation"
     stage_kind: ClassVar[str] = "estimator"
     stage_key: ClassVar[str] = "method"
-    method: registered("estimator") = "exact"  # type: ignore[valid-type]
-    kernel: choice("gaussian", "exponential") = "gaussian"  # type: ignore[valid-type]
+    method: str = "exact"
+    kernel: Literal["gaussian", "exponential"] = "gaussian"
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
 
@@ -221,10 +212,10 @@ class PartitionConfig(StageSection):
     section: ClassVar[str] = "partition"
     stage_kind: ClassVar[str] = "partition"
     stage_key: ClassVar[str] = "method"
-    generators: choice("centroids", "positions") = "centroids"  # type: ignore[valid-type]
-    distance: choice("geodesic", "euclidean") = "geodesic"  # type: ignore[valid-type]
-    method: registered("partition") = "voronoi"  # type: ignore[valid-type]
-    cells: choice("euclidean", "geodesic") | None = None  # type: ignore[valid-type]
+    generators: Literal["centroids", "positions"] = "centroids"
+    distance: Literal["geodesic", "euclidean"] = "geodesic"
+    method: str = "voronoi"
+    cells: Literal["euclidean", "geodesic"] | None = None
 
 
 class DecisionConfig(Section):
@@ -234,7 +225,7 @@ class DecisionConfig(Section):
     in a file is read into ``[controller]`` and never written back."""
 
     section: ClassVar[str] = "decision"
-    probability: choice("linear", "squared") = "linear"  # type: ignore[valid-type]
+    probability: Literal["linear", "squared"] = "linear"
 
 
 class PlanningConfig(StageSection):
@@ -243,48 +234,47 @@ class PlanningConfig(StageSection):
     section: ClassVar[str] = "planning"
     stage_kind: ClassVar[str] = "planner"
     stage_key: ClassVar[str] = "method"
-    method: registered("planner") = "astar"  # type: ignore[valid-type]
-
-
-#: The robot horizon of a navigation table that sets none, in obstacle horizons.
-ROBOT_HORIZON_FACTOR = 4.0
-
-#: A time horizon in seconds: a number > 0, or ``inf`` (no horizon).
-HorizonSeconds = Annotated[
-    float,
-    BeforeValidator(_horizon),
-    Field(gt=0),
-    Rule("a number > 0 (seconds), or inf"),
-]
+    method: str = "astar"
 
 
 class NavigationConfig(StageSection):
-    """HRVO parameters of the paper (Section 4): v_max, k_prop, w, dt, timeout, delta; and
-    ``obstacle_horizon_s``: only collisions with obstacles within this time restrict a
-    robot's velocity (``inf``: every future collision, the paper's eq. 11, under which a
-    robot can stall short of a goal lying in front of an obstacle); ``robot_horizon_s``:
-    likewise for the other robots (unset: :data:`ROBOT_HORIZON_FACTOR` times the obstacle
-    horizon, so ``inf`` with the paper's, under which a robot can hover short of its goal,
-    held back by the cone of a moving robot 6 or 7 radii away); ``unstick``: a robot short of
-    its goal that has barely moved and lost sight of its waypoint gets a new route from where
-    it stands, and a deadlock (every robot still) is broken by a few steps without the
-    clearance margin between robots, never to obstacles (``Mission._reroute``); ``false``: the
-    navigation of the paper, where such robots wait for the iteration's timeout."""
+    """The navigation of every iteration (Section 4 of the paper): ``navigator`` names the
+    registered navigator; the mission steers each robot along its route with the preferred
+    velocity ``-k_prop (p - waypoint)`` clipped to ``v_max``, steps by ``dt`` until the strategy
+    ends the iteration or ``timeout`` seconds have passed, and counts a robot within ``delta`` of
+    its goal as arrived. ``unstick``: a robot short of its goal that has barely moved and lost
+    sight of its waypoint gets a new route from where it stands, and a deadlock (every robot
+    still) is broken by a few steps without the clearance margin between robots, never to
+    obstacles (``Mission._reroute``); ``false``: the navigation of the paper, where such robots
+    wait for the iteration's timeout.
+
+    The navigator's own keys are the table's further keys: those of ``hrvo``, the default, are
+    :class:`~swarmcov.navigation.hrvo.HRVOParams` (``w``, ``neighbor_distance``,
+    ``max_neighbors``, ``obstacle_horizon_s``, ``robot_horizon_s``)."""
 
     section: ClassVar[str] = "navigation"
     stage_kind: ClassVar[str] = "navigator"
     stage_key: ClassVar[str] = "navigator"
-    navigator: registered("navigator") = "hrvo"  # type: ignore[valid-type]
+    key_order: ClassVar[tuple[str, ...]] = (
+        "navigator",
+        "v_max",
+        "k_prop",
+        "w",
+        "dt",
+        "timeout",
+        "delta",
+        "neighbor_distance",
+        "max_neighbors",
+        "obstacle_horizon_s",
+        "robot_horizon_s",
+        "unstick",
+    )
+    navigator: str = "hrvo"
     v_max: PositiveFloat = 0.2
     k_prop: PositiveFloat = 3.0
-    w: NonNegativeFloat = 1.0
     dt: PositiveFloat = 0.05
     timeout: PositiveFloat = 10.0
     delta: PositiveFloat = 0.01
-    neighbor_distance: PositiveFloat | None = None
-    max_neighbors: integer(1) | None = None  # type: ignore[valid-type]
-    obstacle_horizon_s: HorizonSeconds = 1.0
-    robot_horizon_s: HorizonSeconds | None = None
     unstick: bool = True
 
     @model_validator(mode="after")
@@ -296,14 +286,6 @@ class NavigationConfig(StageSection):
     @property
     def steps_per_iteration(self) -> int:
         return max(1, int(round(self.timeout / self.dt)))
-
-    @property
-    def robot_horizon(self) -> float:
-        """The robot horizon in force: ``robot_horizon_s``, or when unset
-        :data:`ROBOT_HORIZON_FACTOR` times ``obstacle_horizon_s`` (``inf`` when that is)."""
-        if self.robot_horizon_s is not None:
-            return float(self.robot_horizon_s)
-        return ROBOT_HORIZON_FACTOR * float(self.obstacle_horizon_s)
 
 
 class MissionConfig(StageSection):
@@ -319,7 +301,7 @@ class MissionConfig(StageSection):
     section: ClassVar[str] = "mission"
     stage_kind: ClassVar[str] = "strategy"
     stage_key: ClassVar[str] = "strategy"
-    iterations: integer(1) = 100  # type: ignore[valid-type]
+    iterations: Count = 100
     strategy: Strategy = 1
     var_threshold: PositiveFloat | None = None
     time_limit_s: PositiveFloat | None = None
@@ -329,6 +311,10 @@ class MissionConfig(StageSection):
         if isinstance(value, int) and not isinstance(value, bool):
             return STRATEGY_NUMBERS.get(value)
         return value if isinstance(value, str) else None
+
+    @classmethod
+    def check_stage_name(cls, value: Any) -> None:
+        """(:data:`Strategy` checks the names and the numbers.)"""
 
     @property
     def strategy_name(self) -> str:
@@ -346,7 +332,7 @@ class ControllerConfig(StageSection):
     section: ClassVar[str] = "controller"
     stage_kind: ClassVar[str] = "controller"
     stage_key: ClassVar[str] = "name"
-    name: registered("controller") = DEFAULT_CONTROLLER  # type: ignore[valid-type]
+    name: str = DEFAULT_CONTROLLER
 
 
 class MetricsConfig(Section):
@@ -355,7 +341,7 @@ class MetricsConfig(Section):
     ``cost.csv``."""
 
     section: ClassVar[str] = "metrics"
-    cost_every_steps: integer(0) = 0  # type: ignore[valid-type]
+    cost_every_steps: Natural = 0
 
 
 SECTIONS: dict[str, type[Section]] = {

@@ -2,10 +2,12 @@
 
 :class:`Section` is a frozen pydantic model that rejects unknown keys and raises one-line
 :class:`~swarmcov.errors.ConfigError`. :class:`StageSection` is a table with a key naming a
-stage of :mod:`swarmcov.registry` (``[controller] name``, ``[field] kind``, ...): the table's
-other keys beyond its own are that stage's parameters, validated against the registry entry's
-``params`` class (a dataclass or pydantic model whose fields have defaults) and kept, defaults
-filled in, in ``section.params`` (read-only; also readable as attributes, ``config.field.file``).
+stage of :mod:`swarmcov.registry` (``[controller] name``, ``[field] kind``, ...), checked
+against the names registered for its kind: the table's other keys beyond its own are that
+stage's parameters, validated against the registry entry's ``params`` class (a dataclass or
+pydantic model whose fields have defaults, typed with the rules of :mod:`.rules`) in
+:func:`validate_params`, the one place a stage's keys are checked, and kept, defaults filled in,
+in ``section.params`` (read-only; also readable as attributes, ``config.navigation.w``).
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ __all__ = [
     "Params",
     "Section",
     "StageSection",
+    "check_registered",
+    "own_params",
     "param_names",
     "registered",
     "validate_params",
@@ -65,14 +69,21 @@ class Params(Mapping[str, Any]):
         return (Params, (self._data,))
 
 
+def check_registered(kind: str, value: Any, key: str | None = None) -> str:
+    """``value`` if it is a name registered in :mod:`swarmcov.registry` for ``kind``, else
+    :func:`fail` listing them (``key``: the key it is the value of)."""
+    names = registry.available(kind)
+    if isinstance(value, str) and value in names:
+        return value
+    raise fail(f"must be one of {', '.join(repr(n) for n in names)}, got {show(value)}", key)
+
+
 def registered(kind: str) -> Any:
-    """A name registered in :mod:`swarmcov.registry` for ``kind``, checked at validation."""
+    """A name registered in :mod:`swarmcov.registry` for ``kind``, checked at validation (a
+    :class:`StageSection` checks its own stage key; this is for other keys naming a stage)."""
 
     def check(value: Any) -> str:
-        names = registry.available(kind)
-        if isinstance(value, str) and value in names:
-            return value
-        raise fail(f"must be one of {', '.join(repr(n) for n in names)}, got {show(value)}")
+        return check_registered(kind, value)
 
     return Annotated[str, BeforeValidator(check), Rule(f"a registered {kind} name")]
 
@@ -92,6 +103,14 @@ def param_names(params: type | None) -> tuple[str, ...]:
     return tuple(fields)
 
 
+def own_params(stage: type, section: Any) -> dict[str, Any]:
+    """The parameters of a configuration's ``section`` (a :class:`StageSection`) that are the
+    keys of ``stage.Params``: all of them when the section chooses ``stage``, its keyword
+    arguments for a ``from_config``."""
+    names = param_names(getattr(stage, "Params", None))
+    return {k: v for k, v in section.params.items() if k in names}
+
+
 def validate_params(
     params: type | None, values: Mapping[str, Any], table: str, own: tuple[str, ...] = ()
 ) -> dict[str, Any]:
@@ -109,8 +128,7 @@ def validate_params(
     try:
         instance = adapter.validate_python(dict(values))
     except ValidationError as exc:
-        model = params if isinstance(params, type) and issubclass(params, BaseModel) else None
-        line = format_error(exc.errors(include_url=False)[0], model, (table,))
+        line = format_error(exc.errors(include_url=False)[0], params, (table,))
         raise fail(line, full=True) from None
     dumped = adapter.dump_python(instance)
     return {k: dumped[k] for k in names if k in dumped}
@@ -161,17 +179,26 @@ def _to_params(value: Any) -> Params:
 class StageSection(Section):
     """A table whose key :attr:`stage_key` names a registered stage of kind
     :attr:`stage_kind`; the stage's parameters are the table's further keys (written after
-    the table's own keys)."""
+    the table's own keys, or in the order of :attr:`key_order`)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
     stage_kind: ClassVar[str] = ""
     stage_key: ClassVar[str] = ""
+    #: The order the table's keys are written in, its own and its stage's (keys not listed
+    #: follow): a table whose keys moved to its stage keeps the order its files had.
+    key_order: ClassVar[tuple[str, ...]] = ()
     params: Annotated[Params, PlainValidator(_to_params)] = Field(default_factory=Params)
 
     @classmethod
     def entry_name(cls, value: Any) -> str | None:
         """The registry name the stage key's ``value`` stands for (None: not a name)."""
         return value if isinstance(value, str) else None
+
+    @classmethod
+    def check_stage_name(cls, value: Any) -> None:
+        """Refuse a stage key's ``value`` that names no registered stage (a section whose key
+        has a type of its own, ``mission.strategy``, checks it there)."""
+        check_registered(cls.stage_kind, value, cls.stage_key)
 
     @model_validator(mode="before")
     @classmethod
@@ -184,6 +211,8 @@ class StageSection(Section):
         extra = {k: data.pop(k) for k in list(data) if k not in own}
         if isinstance(given, Mapping):
             extra = {**given, **extra}
+        if cls.stage_key in data:
+            cls.check_stage_name(data[cls.stage_key])
         name = cls.entry_name(data.get(cls.stage_key, cls.model_fields[cls.stage_key].default))
         if name is None or name not in registry.available(cls.stage_kind):
             data["params"] = Params()  # the stage key's own check reports the name
@@ -194,7 +223,10 @@ class StageSection(Section):
 
     def table(self) -> dict[str, Any]:
         out = super().table()
-        out.update((k, _plain_data(v)) for k, v in self.params.items())
+        out.update((k, _plain_data(v)) for k, v in self.params.items() if v is not None)
+        if self.key_order:
+            rank = {k: i for i, k in enumerate(self.key_order)}
+            out = dict(sorted(out.items(), key=lambda kv: rank.get(kv[0], len(rank))))
         return out
 
     def __getattr__(self, name: str) -> Any:

@@ -4,7 +4,7 @@ every kind) and ``[field]`` (the true sensory function and its kind's keys)."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import (
@@ -14,20 +14,20 @@ from pydantic import (
 
 from ..errors import ConfigError
 from .rules import (
+    Count,
     Domain,
     NonNegativeFloat,
     PositiveFloat,
     Rows3Bumps,
     Rows3Obstacles,
+    Rows4Rectangles,
+    Rows5Walls,
     Rule,
-    choice,
+    Text,
     fail,
-    integer,
-    rows,
     show,
-    text,
 )
-from .stages import Section, StageSection, registered
+from .stages import Section, StageSection
 
 __all__ = ["FIELD_KIND_KEYS", "MAX_FIELD_WEIGHT", "PATH_KEYS", "FieldConfig", "WorldConfig"]
 
@@ -73,8 +73,8 @@ Polygons = Annotated[
     BeforeValidator(_polygons),
     Rule("a list of polygons, each a list of at least 3 [x, y] vertices in order"),
 ]
-Rectangles = rows(4, "[xmin, ymin, xmax, ymax]")
-Walls = rows(5, "[x0, y0, x1, y1, width]")
+Rectangles = Rows4Rectangles
+Walls = Rows5Walls
 
 
 class WorldConfig(Section):
@@ -89,9 +89,9 @@ class WorldConfig(Section):
     spacing: PositiveFloat = 0.02
     obstacles: Obstacles = ()
     polygons: Polygons | None = None
-    rectangles: Rectangles | None = None  # type: ignore[valid-type]
-    walls: Walls | None = None  # type: ignore[valid-type]
-    map: text | None = None  # type: ignore[valid-type]
+    rectangles: Rectangles | None = None
+    walls: Walls | None = None
+    map: Text | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -204,16 +204,16 @@ class FieldConfig(StageSection):
     bumps: Bumps = ()
     scale: PositiveFloat = 0.04
     noise_variance: NonNegativeFloat = 0.01
-    kind: registered("field") = "bumps"  # type: ignore[valid-type]
+    kind: str = "bumps"
     components: Components | None = None
-    file: text | None = None  # type: ignore[valid-type]
+    file: Text | None = None
     extent: Domain | None = None
     value_scale: PositiveFloat | None = None
     resolution: PositiveFloat | None = None
-    map_size: integer(1) | None = None  # type: ignore[valid-type]
+    map_size: Count | None = None
     truncation: PositiveFloat | None = None
     norm: PositiveFloat | None = None
-    variant: choice("cpu", "cuda") | None = None  # type: ignore[valid-type]
+    variant: Literal["cpu", "cuda"] | None = None
 
     @model_validator(mode="after")
     def _finite_field(self) -> FieldConfig:

@@ -3,7 +3,7 @@
 ``swarmcov benchmark`` (``docs/benchmark.md``): ``clairvoyant``, ``lloyd``, ``todescato2017``,
 ``ucb``, ``explore_then_exploit`` and ``centralized_cvt``."""
 
-from .base import Controller, Decision, Observation
+from .base import Controller, Decision, Observation, Relocating
 from .centralized_cvt import CentralizedCVT, CentralizedCVTParams
 from .clairvoyant import Clairvoyant, ClairvoyantParams
 from .explore_then_exploit import ExploreThenExploit, ExploreThenExploitParams
@@ -16,6 +16,7 @@ __all__ = [
     "Controller",
     "Decision",
     "Observation",
+    "Relocating",
     "Prabowo2019",
     "Prabowo2019Params",
     "CentralizedCVT",

@@ -8,14 +8,19 @@ is given (they are read-only views of the mission's state).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..config.stages import own_params
 from ..world import World
 
-__all__ = ["Controller", "Decision", "Observation"]
+__all__ = ["Controller", "Decision", "Distance", "Observation", "Relocating"]
+
+#: How a centroid a robot cannot reach is moved (``partition.distance``).
+Distance = Literal["geodesic", "euclidean"]
 
 
 @dataclass(frozen=True)
@@ -76,3 +81,21 @@ class Controller(Protocol):
     """``decide(observation, rng) -> Decision``."""
 
     def decide(self, observation: Observation, rng: np.random.Generator) -> Decision: ...
+
+
+class Relocating:
+    """A controller that moves the centroids its robots cannot reach to reachable cells
+    (:func:`~swarmcov.partition.relocate_centroids`) with the mission's ``partition.distance``
+    and the planner's geodesic distances. Its registry factory, ``from_config(config, world,
+    planner)``, passes those and the controller's parameters (the keys of its ``Params``)."""
+
+    Params: ClassVar[type | None] = None
+
+    @classmethod
+    def from_config(cls, config: Any, world: World, planner: Any) -> Any:
+        make: Callable[..., Any] = cls
+        return make(
+            **own_params(cls, config.controller),
+            distance=config.partition.distance,
+            geodesic=planner.geodesic_to_cells,
+        )

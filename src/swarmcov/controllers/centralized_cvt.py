@@ -25,13 +25,12 @@ measurement).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
 
 import numpy as np
-from pydantic import Field
 
+from ..config.rules import NonNegativeFloat, check_arguments
 from ..partition import GeodesicFn
-from .base import Decision, Observation
+from .base import Decision, Distance, Observation, Relocating
 from .lloyd import lloyd_goals
 
 __all__ = ["CentralizedCVT", "CentralizedCVTParams", "sensed_map"]
@@ -42,7 +41,7 @@ class CentralizedCVTParams:
     """``unknown_importance``: weight of a cell not measured yet, ``>= 0`` (default 0, as
     CoverageControl's ``CentralizedCVT``)."""
 
-    unknown_importance: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.0
+    unknown_importance: NonNegativeFloat = 0.0
 
 
 def sensed_map(
@@ -56,20 +55,19 @@ def sensed_map(
     return out.reshape(shape)
 
 
-class CentralizedCVT:
+class CentralizedCVT(Relocating):
     """Lloyd on the sensed map; ``explore`` all False."""
 
+    Params = CentralizedCVTParams
+
+    @check_arguments
     def __init__(
         self,
-        unknown_importance: float = 0.0,
+        unknown_importance: NonNegativeFloat = 0.0,
         *,
-        distance: str = "geodesic",
+        distance: Distance = "geodesic",
         geodesic: GeodesicFn | None = None,
     ) -> None:
-        if not (np.isfinite(unknown_importance) and unknown_importance >= 0):
-            raise ValueError(
-                f"unknown_importance: must be a finite number >= 0, got {unknown_importance!r}"
-            )
         self.unknown_importance = float(unknown_importance)
         self.distance = distance
         self.geodesic = geodesic

@@ -35,15 +35,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Annotated
 
 import numpy as np
-from pydantic import Field
 from scipy.optimize import linear_sum_assignment
 
 from .. import partition
+from ..config.rules import Count, Natural, check_arguments
 from ..partition import GeodesicFn
-from .base import Decision, Observation
+from .base import Decision, Distance, Observation, Relocating
 from .lloyd import lloyd_goals
 
 __all__ = ["Clairvoyant", "ClairvoyantParams", "assign_points", "offline_lloyd"]
@@ -56,8 +55,8 @@ class ClairvoyantParams:
     ``NearOptimalCVT``, ``pLloydNumTries``); ``lloyd_iterations``: Lloyd steps per start,
     ``>= 1`` (default 100, ``pLloydMaxIterations``)."""
 
-    restarts: Annotated[int, Field(ge=0)] = 0
-    lloyd_iterations: Annotated[int, Field(ge=1)] = 100
+    restarts: Natural = 0
+    lloyd_iterations: Count = 100
 
 
 def offline_lloyd(
@@ -115,23 +114,20 @@ def assign_points(
     return out
 
 
-class Clairvoyant:
+class Clairvoyant(Relocating):
     """Lloyd on ``observation.truth``; ``explore`` all False; see the module docstring."""
 
+    Params = ClairvoyantParams
+
+    @check_arguments
     def __init__(
         self,
-        restarts: int = 0,
-        lloyd_iterations: int = 100,
+        restarts: Natural = 0,
+        lloyd_iterations: Count = 100,
         *,
-        distance: str = "geodesic",
+        distance: Distance = "geodesic",
         geodesic: GeodesicFn | None = None,
     ) -> None:
-        for name, value, low in (
-            ("restarts", restarts, 0),
-            ("lloyd_iterations", lloyd_iterations, 1),
-        ):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-                raise ValueError(f"{name}: must be an integer >= {low}, got {value!r}")
         self.restarts = int(restarts)
         self.lloyd_iterations = int(lloyd_iterations)
         self.distance = distance

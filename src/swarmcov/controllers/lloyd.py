@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import partition
+from ..config.rules import check_arguments
 from ..partition import GeodesicFn
-from .base import Decision, Observation
+from .base import Decision, Distance, Observation, Relocating
 
 __all__ = ["Lloyd", "LloydParams", "lloyd_goals"]
 
@@ -74,10 +75,15 @@ class LloydParams:
     """``lloyd`` has no parameters (the relocation distance is ``partition.distance``)."""
 
 
-class Lloyd:
+class Lloyd(Relocating):
     """Lloyd on the posterior mean, nobody explores."""
 
-    def __init__(self, *, distance: str = "geodesic", geodesic: GeodesicFn | None = None) -> None:
+    Params = LloydParams
+
+    @check_arguments
+    def __init__(
+        self, *, distance: Distance = "geodesic", geodesic: GeodesicFn | None = None
+    ) -> None:
         self.distance = distance
         self.geodesic = geodesic
 

@@ -10,14 +10,20 @@ keep their decision type (Algorithm 4). See :mod:`swarmcov.decision` for each st
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from .. import decision
+from ..config.rules import check_arguments
+from ..config.stages import own_params
 from .base import Decision, Observation
 
 __all__ = ["Prabowo2019", "Prabowo2019Params"]
+
+
+#: How an explorer is drawn: with probability ``MV_i`` (``linear``) or ``MV_i^2``.
+Shaping = Literal["linear", "squared"]
 
 
 @dataclass(frozen=True)
@@ -25,16 +31,22 @@ class Prabowo2019Params:
     """``probability``: ``"linear"`` (explore with probability MV_i, the paper) or
     ``"squared"`` (MV_i^2)."""
 
-    probability: Literal["linear", "squared"] = "linear"
+    probability: Shaping = "linear"
 
 
 class Prabowo2019:
-    def __init__(self, probability: str = "linear") -> None:
-        if probability not in decision.SHAPINGS:
-            raise ValueError(
-                f"probability: must be one of {', '.join(decision.SHAPINGS)}, got {probability!r}"
-            )
+    """The paper's rule (the module's docstring), with :class:`Prabowo2019Params`."""
+
+    Params = Prabowo2019Params
+
+    @check_arguments
+    def __init__(self, probability: Shaping = "linear") -> None:
         self.probability = probability
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any, planner: Any) -> Prabowo2019:
+        """The registry's factory (``controller.name = "prabowo2019"``)."""
+        return cls(**own_params(cls, config.controller))
 
     def decide(self, observation: Observation, rng: np.random.Generator) -> Decision:
         o = observation

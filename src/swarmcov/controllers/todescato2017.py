@@ -37,6 +37,7 @@ On the cells of the current positions this is ``prabowo2019`` with ``probability
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -83,11 +84,23 @@ class Todescato2017:
     instead of made again (the same arrays).
     """
 
+    Params = Todescato2017Params
+
     def __init__(
         self, partition: VoronoiPartition | None = None, *, observation_cells: bool = False
     ) -> None:
         self.partition = partition
         self.observation_cells = bool(observation_cells)
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any, planner: Any) -> Todescato2017:
+        """The registry's factory (``controller.name = "todescato2017"``): the cells of the
+        robots' current positions, made by the mission's partition rules
+        (:meth:`VoronoiPartition.from_config`: ``partition.cells``, ``partition.distance``)."""
+        return cls(
+            VoronoiPartition.from_config(config, world, planner),
+            observation_cells=config.partition.generators == "positions",
+        )
 
     def cells(self, observation: Observation) -> Cells:
         """The cells and centroids of the posterior mean around ``observation.positions``."""

@@ -16,13 +16,12 @@ centroids are taken), ``beta >= 0`` constant over the mission (Srinivas et al.'s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
 
 import numpy as np
-from pydantic import Field
 
+from ..config.rules import NonNegativeFloat, check_arguments
 from ..partition import GeodesicFn
-from .base import Decision, Observation
+from .base import Decision, Distance, Observation, Relocating
 from .lloyd import lloyd_goals
 
 __all__ = ["UCB", "UCBParams"]
@@ -32,21 +31,22 @@ __all__ = ["UCB", "UCBParams"]
 class UCBParams:
     """``beta``: weight of the posterior standard deviation, ``>= 0`` (default 1)."""
 
-    beta: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
+    beta: NonNegativeFloat = 1.0
 
 
-class UCB:
+class UCB(Relocating):
     """Lloyd on ``mean + beta * std``; ``explore`` all False."""
 
+    Params = UCBParams
+
+    @check_arguments
     def __init__(
         self,
-        beta: float = 1.0,
+        beta: NonNegativeFloat = 1.0,
         *,
-        distance: str = "geodesic",
+        distance: Distance = "geodesic",
         geodesic: GeodesicFn | None = None,
     ) -> None:
-        if not (np.isfinite(beta) and beta >= 0):
-            raise ValueError(f"beta: must be a finite number >= 0, got {beta!r}")
         self.beta = float(beta)
         self.distance = distance
         self.geodesic = geodesic

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import ConfigError
-from .base import as_points, as_values, one_blas_thread
+from .base import FromConfig, as_points, as_values, one_blas_thread
 from .cells import CellGaussianProcess
 from .exact import GaussianProcess
 
@@ -75,7 +75,7 @@ def resolve_method(config: Config) -> str:
     return "auto" if measurement_count(config) > exact_limit(nx * ny) else method
 
 
-class AutoGaussianProcess:
+class AutoGaussianProcess(FromConfig):
     """The exact GP while it is affordable, the cells estimator beyond.
 
     Until the number of measurements exceeds ``switch_at`` (default: :func:`exact_limit` of the

@@ -21,12 +21,13 @@ from __future__ import annotations
 import functools
 import threading
 from collections.abc import Callable
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from typing import Any, Literal, Protocol, TypeVar, get_args, runtime_checkable
 
 import numpy as np
 from scipy.spatial.distance import cdist
 from threadpoolctl import ThreadpoolController
 
+from ..config.rules import PositiveFloat, check_value
 from ..errors import ConfigError
 
 __all__ = [
@@ -44,7 +45,9 @@ __all__ = [
     "readonly",
 ]
 
-KERNELS: tuple[str, ...] = ("gaussian", "exponential")
+Kernel = Literal["gaussian", "exponential"]
+"""The kernel forms (``estimation.kernel``)."""
+KERNELS: tuple[str, ...] = get_args(Kernel)
 """Names of the available kernels."""
 
 PRIOR_VARIANCE = 1.0
@@ -56,32 +59,27 @@ CHUNK_ELEMENTS = 1 << 24
 
 # --------------------------------------------------------------------------- validation
 def check_kernel(kind: object, scale: object) -> tuple[str, float]:
-    """The kernel's name and its scale as a float; :class:`ConfigError` unless valid."""
-    if kind not in KERNELS:
-        allowed = ", ".join(repr(k) for k in KERNELS)
-        raise ConfigError(f"estimation.kernel: must be one of {allowed}, got {kind!r}")
-    try:
-        s = float(scale)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(f"estimation.scale: must be a number > 0, got {scale!r}") from None
-    if not (np.isfinite(s) and s > 0):
-        raise ConfigError(f"estimation.scale: must be finite and > 0, got {scale!r}")
-    return str(kind), s
+    """The kernel's name and its scale as a float; :class:`ConfigError` unless valid (the rules
+    of ``estimation.kernel`` and ``estimation.scale``)."""
+    kernel = check_value(Kernel, kind, "estimation.kernel", ConfigError)
+    return kernel, check_value(PositiveFloat, scale, "estimation.scale", ConfigError)
 
 
 def check_noise(noise_variance: object) -> float:
     """The noise variance as a float; :class:`ConfigError` unless finite and > 0."""
-    try:
-        s2 = float(noise_variance)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"estimation.noise_variance: must be a number > 0, got {noise_variance!r}"
-        ) from None
-    if not (np.isfinite(s2) and s2 > 0):
-        raise ConfigError(
-            f"estimation.noise_variance: must be finite and > 0, got {noise_variance!r}"
-        )
-    return s2
+    return check_value(PositiveFloat, noise_variance, "estimation.noise_variance", ConfigError)
+
+
+class FromConfig:
+    """The registry's factory of an estimator, ``from_config(config, world)``: the
+    configuration's ``estimation.kernel``, ``scale`` and model noise variance
+    (:attr:`~swarmcov.config.Config.model_noise_variance`)."""
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Any:
+        e = config.estimation
+        make: Callable[..., Any] = cls
+        return make(kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance)
 
 
 def as_points(points: object, name: str = "points") -> np.ndarray:

@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 from . import base
 from .base import (
     PRIOR_VARIANCE,
+    FromConfig,
     as_points,
     as_values,
     check_kernel,
@@ -62,7 +63,7 @@ class CellStatistics:
         return readonly(self._sums)
 
 
-class CellGaussianProcess(CellStatistics):
+class CellGaussianProcess(CellStatistics, FromConfig):
     """GP regression on measurements snapped to the points of a fixed grid, in Kalman form.
 
     Each measurement is moved to the nearest point of the grid given to :meth:`attach_grid`

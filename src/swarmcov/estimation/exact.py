@@ -13,13 +13,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import as_points, as_values, check_kernel, check_noise, one_blas_thread, readonly
+from .base import (
+    FromConfig,
+    as_points,
+    as_values,
+    check_kernel,
+    check_noise,
+    one_blas_thread,
+    readonly,
+)
 from .factor import Factor
 
 __all__ = ["GaussianProcess"]
 
 
-class GaussianProcess:
+class GaussianProcess(FromConfig):
     """Exact Gaussian Process regression, updated incrementally.
 
     Parameters

@@ -13,13 +13,14 @@ Shapes: points ``(m, 2)``, values ``(m,)``, grid ``(q, 2)``, predictions ``(q,)`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Any
 
 import numpy as np
-from pydantic import Field
 from scipy.linalg.blas import dsymm, dtrmm, dtrmv
 from scipy.linalg.lapack import dpotrf, dpotri, dpotrs, dtrtri
 
+from ..config.rules import NonNegativeFloat, PositiveFloat, check_value
+from ..config.stages import own_params
 from ..errors import ConfigError
 from .base import (
     CHUNK_ELEMENTS,
@@ -60,8 +61,8 @@ class GridParams:
     shrinks the basis (and the cost of a solve, ``r^3``) and lets more prior variance out,
     reported as :attr:`GridGaussianProcess.prior_error`."""
 
-    tol: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = PRIOR_TOL
-    variance_tol: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 0.0
+    tol: PositiveFloat = PRIOR_TOL
+    variance_tol: NonNegativeFloat = 0.0
     """The smallest eigenvalue kept by the variance's basis (``>= tol``; ``0``, the default:
     ``tol``): when larger, the variance comes from that smaller basis (``r_v^3`` per solve)
     and the mean from ``tol``'s by conjugate gradients (:class:`GridGaussianProcess`)."""
@@ -126,6 +127,8 @@ class GridGaussianProcess(CellStatistics):
     (:func:`swarmcov.estimation.base.one_blas_thread`), whatever the process's setting.
     """
 
+    Params = GridParams
+
     def __init__(
         self,
         kernel: str = "gaussian",
@@ -136,16 +139,12 @@ class GridGaussianProcess(CellStatistics):
     ) -> None:
         self.kernel, self.scale = check_kernel(kernel, scale)
         self.noise_variance = check_noise(noise_variance)
-        if isinstance(tol, bool) or not (
-            isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0
-        ):
-            raise ConfigError(f"estimation.tol: must be a finite number > 0, got {tol!r}")
-        self.tol = float(tol)
+        self.tol = check_value(PositiveFloat, tol, "estimation.tol", ConfigError)
         vt = variance_tol
-        if vt is None or (not isinstance(vt, bool) and isinstance(vt, (int, float)) and vt == 0):
+        if vt is not None:
+            vt = check_value(NonNegativeFloat, vt, "estimation.variance_tol", ConfigError)
+        if vt is None or vt == 0:
             vt = self.tol
-        if isinstance(vt, bool) or not (isinstance(vt, (int, float)) and np.isfinite(vt)):
-            raise ConfigError(f"estimation.variance_tol: must be a finite number, got {vt!r}")
         if vt < self.tol:
             raise ConfigError(
                 f"estimation.variance_tol: must be 0 (tol's basis) or at least estimation.tol "
@@ -174,6 +173,18 @@ class GridGaussianProcess(CellStatistics):
         self._mean_w = np.empty(0)
         self._mean = np.empty(0)
         self._var = np.empty(0)
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> GridGaussianProcess:
+        """The registry's factory (``estimation.method = "grid"``): the kernel, scale and model
+        noise variance, and ``estimation.tol`` and ``variance_tol`` (:class:`GridParams`)."""
+        e = config.estimation
+        return cls(
+            kernel=e.kernel,
+            scale=e.scale,
+            noise_variance=config.model_noise_variance,
+            **own_params(cls, e),
+        )
 
     def __repr__(self) -> str:
         return (

@@ -4,6 +4,7 @@ y = phi(x) + N(0, sigma^2)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,11 @@ class SensoryField:
         b = np.asarray(self.bumps, dtype=float).reshape(-1, 3)
         b.setflags(write=False)
         object.__setattr__(self, "bumps", b)
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> SensoryField:
+        """The registry's factory (``field.kind = "bumps"``): ``field.bumps`` and ``scale``."""
+        return cls(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """phi at ``points (q, 2)``, returns ``(q,)``."""

@@ -19,10 +19,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..config.rules import Count, check_arguments
+
 if TYPE_CHECKING:
     from .state import MissionState
 
-__all__ = ["DEFAULT_STEPS", "ReplanEvery", "ReplanParams", "replan_factory"]
+__all__ = ["DEFAULT_STEPS", "ReplanEvery", "ReplanParams"]
 
 #: Steps per navigation phase when the configuration does not set ``mission.replan_every_steps``
 #: (20 steps of the paper's dt = 0.05 s: one decision and one measurement per second).
@@ -33,7 +35,7 @@ DEFAULT_STEPS = 20
 class ReplanParams:
     """``replan_every_steps``: navigation steps per phase (an integer >= 1)."""
 
-    replan_every_steps: int = DEFAULT_STEPS
+    replan_every_steps: Count = DEFAULT_STEPS
 
 
 class ReplanEvery:
@@ -41,19 +43,20 @@ class ReplanEvery:
     that decisions and measurements keep one period of mission time, robots at rest or not."""
 
     keeps_decisions = False
+    Params = ReplanParams
 
-    def __init__(self, k: int = DEFAULT_STEPS) -> None:
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-            raise ValueError(f"replan_every_steps: must be an integer >= 1, got {k!r}")
+    @check_arguments
+    def __init__(self, k: Count = DEFAULT_STEPS) -> None:
         self.k = int(k)
+
+    @classmethod
+    def from_config(cls, config: Any) -> ReplanEvery:
+        """The registry's factory (``mission.strategy = "replan"``): ``k`` is
+        ``mission.replan_every_steps`` (default 20)."""
+        return cls(config.mission.params.get("replan_every_steps", DEFAULT_STEPS))
 
     def iteration_over(self, arrived: np.ndarray, step: int) -> bool:
         return step >= self.k
 
     def mission_over(self, state: MissionState) -> bool:
         return False
-
-
-def replan_factory(config: Any) -> ReplanEvery:
-    """The registry's factory: ``k = mission.replan_every_steps`` (default 20)."""
-    return ReplanEvery(config.mission.params["replan_every_steps"])

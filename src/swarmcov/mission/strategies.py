@@ -13,7 +13,7 @@ paper's does.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -36,7 +36,16 @@ class Strategy(Protocol):
     def mission_over(self, state: MissionState) -> bool: ...
 
 
-class AllArrived:
+class Parameterless:
+    """A strategy without parameters: its registry factory ``from_config(config)`` is the
+    class itself."""
+
+    @classmethod
+    def from_config(cls, config: Any) -> Any:
+        return cls()
+
+
+class AllArrived(Parameterless):
     """Strategy 1: navigate until every robot has arrived."""
 
     keeps_decisions = False
@@ -48,7 +57,7 @@ class AllArrived:
         return False
 
 
-class MajorityArrived:
+class MajorityArrived(Parameterless):
     """Strategy 2: navigate until more than half of the robots have arrived."""
 
     keeps_decisions = True

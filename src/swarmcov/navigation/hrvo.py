@@ -36,11 +36,20 @@ One call of :meth:`HRVONavigator.step` does, for all robots at once:
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..config.rules import (
+    Count,
+    HorizonSeconds,
+    Natural,
+    NonNegativeFloat,
+    PositiveFloat,
+    check_arguments,
+)
 from ..errors import ConfigError
 from ._kernels import (
     compile_kernel,
@@ -58,8 +67,52 @@ from .safety import (
     safe_velocities,
     safety_margin,
 )
+from .segments import obstacle_segments
 
-__all__ = ["HRVONavigator", "hrvo_cone", "fallback_samples"]
+__all__ = ["HRVONavigator", "HRVOParams", "ROBOT_HORIZON_FACTOR", "hrvo_cone", "fallback_samples"]
+
+#: The robot horizon of a navigation table that sets none, in obstacle horizons.
+ROBOT_HORIZON_FACTOR = 4.0
+
+
+@dataclass(frozen=True)
+class HRVOParams:
+    """The ``hrvo`` navigator's keys of the ``[navigation]`` table (the table's other keys, the
+    speed limit, gain, time step, timeout and arrival distance, are the mission's and serve any
+    navigator): ``w``, the weight of ``1 / tc`` in the fallback penalty (eq. 20);
+    ``neighbor_distance`` and ``max_neighbors``, which robots count as neighbours (unset: all);
+    ``obstacle_horizon_s``, only collisions with obstacles within this time restrict a robot's
+    velocity (``inf``: every future collision, the paper's eq. 11, under which a robot can stall
+    short of a goal lying in front of an obstacle); ``robot_horizon_s``, likewise for the other
+    robots (unset: :data:`ROBOT_HORIZON_FACTOR` times the obstacle horizon, so ``inf`` with the
+    paper's, under which a robot can hover short of its goal, held back by the cone of a
+    moving robot 6 or 7 radii away)."""
+
+    w: NonNegativeFloat = 1.0
+    neighbor_distance: PositiveFloat | None = None
+    max_neighbors: Count | None = None
+    obstacle_horizon_s: HorizonSeconds = 1.0
+    robot_horizon_s: HorizonSeconds | None = None
+
+    @property
+    def robot_horizon(self) -> float:
+        """The robot horizon in force: ``robot_horizon_s``, or when unset
+        :data:`ROBOT_HORIZON_FACTOR` times ``obstacle_horizon_s`` (``inf`` when that is)."""
+        if self.robot_horizon_s is not None:
+            return float(self.robot_horizon_s)
+        return ROBOT_HORIZON_FACTOR * float(self.obstacle_horizon_s)
+
+    def navigator_keywords(self) -> dict[str, Any]:
+        """These keys as :class:`HRVONavigator`'s keyword arguments (an infinite horizon is
+        ``None``: every future collision counts)."""
+        keys = asdict(self)
+        horizons = {
+            "time_horizon_obstacles": float(keys.pop("obstacle_horizon_s")),
+            "time_horizon": self.robot_horizon,
+        }
+        keys.pop("robot_horizon_s")
+        return {**keys, **{k: v if math.isfinite(v) else None for k, v in horizons.items()}}
+
 
 # HRVO pads every combined radius by this many safety margins, so that the velocities it
 # chooses (tangent to its regions) keep more than the margin the safety projection enforces.
@@ -107,17 +160,6 @@ def hrvo_cone(
         sin2,
     )
     return np.array([ax, ay]), np.array([s1x, s1y]), np.array([s2x, s2y])
-
-
-def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: must be a number, got {value!r}") from None
-    ok = x >= 0 if allow_zero else x > 0
-    if not (math.isfinite(x) and ok):
-        raise ConfigError(f"{name}: must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
-    return x
 
 
 def _shaped_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
@@ -181,29 +223,29 @@ class HRVONavigator:
         rounding to world coordinates (:func:`~swarmcov.navigation.safety.frame_margin_rel`).
     """
 
+    Params = HRVOParams
+
+    @check_arguments
     def __init__(
         self,
         *,
-        radius: float,
-        clearance: float = 0.0,
-        v_max: float,
-        dt: float,
+        radius: PositiveFloat,
+        clearance: NonNegativeFloat = 0.0,
+        v_max: PositiveFloat,
+        dt: PositiveFloat,
         obstacles: Any = None,
         segments: Any = None,
         domain: tuple[float, float, float, float] | None = None,
-        neighbor_distance: float | None = None,
-        max_neighbors: int | None = None,
-        w: float = 1.0,
-        samples: int = 128,
-        time_horizon: float | None = None,
-        time_horizon_obstacles: float | None = None,
+        neighbor_distance: PositiveFloat | None = None,
+        max_neighbors: Natural | None = None,
+        w: NonNegativeFloat = 1.0,
+        samples: Count = 128,
+        time_horizon: PositiveFloat | None = None,
+        time_horizon_obstacles: PositiveFloat | None = None,
         origin: Any = None,
     ) -> None:
-        self.radius = _positive("radius", radius)
-        self.clearance = _positive("clearance", clearance, allow_zero=True)
-        self.v_max = _positive("v_max", v_max)
-        self.dt = _positive("dt", dt)
-        self.w = _positive("w", w, allow_zero=True)
+        self.radius, self.clearance = float(radius), float(clearance)
+        self.v_max, self.dt, self.w = float(v_max), float(dt), float(w)
         obs = np.zeros((0, 3)) if obstacles is None else np.asarray(obstacles, dtype=float)
         if obs.size == 0:
             obs = np.zeros((0, 3))
@@ -229,27 +271,11 @@ class HRVONavigator:
             self.domain: tuple[float, float, float, float] | None = dom  # type: ignore[assignment]
         else:
             self.domain = None
-        self.neighbor_distance = (
-            None if neighbor_distance is None else _positive("neighbor_distance", neighbor_distance)
-        )
-        if max_neighbors is not None and (
-            isinstance(max_neighbors, bool) or int(max_neighbors) != max_neighbors
-        ):
-            raise ConfigError(f"max_neighbors: must be an integer >= 0, got {max_neighbors!r}")
-        if max_neighbors is not None and max_neighbors < 0:
-            raise ConfigError(f"max_neighbors: must be >= 0, got {max_neighbors}")
-        self.max_neighbors = None if max_neighbors is None else int(max_neighbors)
-        if isinstance(samples, bool) or int(samples) != samples or samples < 1:
-            raise ConfigError(f"samples: must be an integer >= 1, got {samples!r}")
-        self.samples = int(samples)
-        self.time_horizon = (
-            None if time_horizon is None else _positive("time_horizon", time_horizon)
-        )
-        self.time_horizon_obstacles = (
-            None
-            if time_horizon_obstacles is None
-            else _positive("time_horizon_obstacles", time_horizon_obstacles)
-        )
+        self.neighbor_distance = neighbor_distance
+        self.max_neighbors = max_neighbors
+        self.samples = samples
+        self.time_horizon = time_horizon
+        self.time_horizon_obstacles = time_horizon_obstacles
         self._samples = fallback_samples(self.samples)
         self.origin: np.ndarray | None = None
         self._margin_rel = MARGIN_REL
@@ -263,6 +289,24 @@ class HRVONavigator:
         self._dist = math.inf if self.neighbor_distance is None else self.neighbor_distance
         self._kmax = -1 if self.max_neighbors is None else self.max_neighbors
         self.fallback_count_ = 0
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> HRVONavigator:
+        """The registry's factory (``navigation.navigator = "hrvo"``): the robots' radius and
+        clearance, the mission's speed limit and time step, the world's obstacles and edges
+        relative to the domain's corner, and the ``[navigation]`` table's :class:`HRVOParams`."""
+        nc, rc = config.navigation, config.robots
+        return cls(
+            radius=rc.radius,
+            clearance=rc.clearance,
+            v_max=nc.v_max,
+            dt=nc.dt,
+            obstacles=world.obstacles,
+            segments=obstacle_segments(world),
+            domain=world.domain,
+            origin=(world.domain[0], world.domain[2]),
+            **HRVOParams(**nc.params).navigator_keywords(),
+        )
 
     def _to_frame(self, origin: Any) -> None:
         """Keep the obstacles, segments and domain relative to ``origin`` (see the class)."""

@@ -8,18 +8,19 @@ normalised; errors are one-line :class:`~swarmcov.errors.ConfigError` naming the
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..config.rules import (
+    Count,
+    Domain,
+    Natural,
     NonNegativeFloat,
     PositiveFloat,
-    choice,
+    Rows2,
+    Rows3Obstacles,
     fail,
-    integer,
-    point,
-    rows,
     to_config_error,
 )
 from ..config.schema import Polygons, Section
@@ -28,13 +29,16 @@ from ..world.shapes import parse_polygons
 
 __all__ = ["PREFERRED_RULES", "NavigationFile", "validate_navigation"]
 
-PREFERRED_RULES = ("constant", "proportional")
+#: A robot's preferred velocity: ``constant`` (speed ``v_pref`` toward its goal) or
+#: ``proportional`` (``-k_prop (p - goal)``, clipped).
+PreferredRule = Literal["constant", "proportional"]
+PREFERRED_RULES: tuple[str, ...] = get_args(PreferredRule)
 
 
 class RobotsTable(Section):
     section: ClassVar[str] = "robots"
-    starts: rows(2, "[x, y]")  # type: ignore[valid-type]
-    goals: rows(2, "[x, y]")  # type: ignore[valid-type]
+    starts: Rows2
+    goals: Rows2
     radius: PositiveFloat = 1.5
     clearance: NonNegativeFloat = 0.0
     v_pref: PositiveFloat = 1.0
@@ -58,10 +62,10 @@ class NavigationTable(Section):
     section: ClassVar[str] = "navigation"
     dt: PositiveFloat = 0.25
     neighbor_distance: PositiveFloat | None = None
-    max_neighbors: integer(0) | None = None  # type: ignore[valid-type]
+    max_neighbors: Natural | None = None
     goal_radius: PositiveFloat = 1.5
-    max_steps: integer(1) = 1000  # type: ignore[valid-type]
-    preferred: choice(*PREFERRED_RULES) = "constant"  # type: ignore[valid-type]
+    max_steps: Count = 1000
+    preferred: PreferredRule = "constant"
     k_prop: PositiveFloat = 3.0
     w: NonNegativeFloat = 1.0
     time_horizon: PositiveFloat | None = None
@@ -70,8 +74,8 @@ class NavigationTable(Section):
 
 class WorldTable(Section):
     section: ClassVar[str] = "world"
-    domain: point(4, "[xmin, xmax, ymin, ymax]") | None = None  # type: ignore[valid-type]
-    obstacles: rows(3, "[x, y, radius]") = ()  # type: ignore[valid-type]
+    domain: Domain | None = None
+    obstacles: Rows3Obstacles = ()
     polygons: Polygons = ()
 
     @model_validator(mode="after")

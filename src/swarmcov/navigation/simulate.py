@@ -65,6 +65,23 @@ __all__ = [
 ]
 
 
+#: The arguments of :class:`HRVONavigator` a navigation run gives (the rest keep their defaults).
+_NAVIGATOR_KEYS = (
+    "radius",
+    "clearance",
+    "v_max",
+    "dt",
+    "obstacles",
+    "segments",
+    "domain",
+    "neighbor_distance",
+    "max_neighbors",
+    "w",
+    "time_horizon",
+    "time_horizon_obstacles",
+)
+
+
 def _plain(value: Any) -> Any:
     """Arrays as nested lists, for validation."""
     return value.tolist() if isinstance(value, np.ndarray) else value
@@ -181,20 +198,9 @@ class NavigationSpec:
         return geometry_segments(self.geometry, self.domain)
 
     def navigator(self) -> HRVONavigator:
-        return HRVONavigator(
-            radius=self.radius,
-            clearance=self.clearance,
-            v_max=self.v_max,
-            dt=self.dt,
-            obstacles=self.obstacles,
-            segments=self.segments,
-            domain=self.domain,
-            neighbor_distance=self.neighbor_distance,
-            max_neighbors=self.max_neighbors,
-            w=self.w,
-            time_horizon=self.time_horizon,
-            time_horizon_obstacles=self.time_horizon_obstacles,
-        )
+        """The run's navigator: every argument of :class:`HRVONavigator` that is a key of the
+        run (the spec's fields and :attr:`segments` share the navigator's names)."""
+        return HRVONavigator(**{k: getattr(self, k) for k in _NAVIGATOR_KEYS})
 
     def parameters(self) -> dict[str, Any]:
         """Scalar parameters, JSON-friendly (for provenance)."""

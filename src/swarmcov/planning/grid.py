@@ -9,12 +9,14 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
+from ..config.rules import NonNegativeFloat, check_arguments
 from ..errors import ConfigError
 from ..world import World
 from .sight import segment_clear
@@ -55,11 +57,8 @@ class GridPlanner:
     margin: ``r + c``.
     """
 
-    def __init__(self, world: World, radius: float, clearance: float) -> None:
-        if not (np.isfinite(radius) and radius >= 0):
-            raise ValueError(f"planner radius: must be finite and >= 0, got {radius}")
-        if not (np.isfinite(clearance) and clearance >= 0):
-            raise ValueError(f"planner clearance: must be finite and >= 0, got {clearance}")
+    @check_arguments
+    def __init__(self, world: World, radius: NonNegativeFloat, clearance: NonNegativeFloat) -> None:
         self.world = world
         self.radius = float(radius)
         self.clearance = float(clearance)
@@ -86,6 +85,13 @@ class GridPlanner:
         self._adj_w = g.data.tolist()
 
     # ------------------------------------------------------------ construction
+
+    @classmethod
+    def from_config(cls, config: Any, world: World) -> GridPlanner:
+        """The registry's factory (``planning.method = "astar"``): the robots' radius and
+        clearance."""
+        return cls(world, config.robots.radius, config.robots.clearance)
+
     def _build_graph(self) -> sparse.csr_matrix:
         w = self.world
         ny, nx = w.shape

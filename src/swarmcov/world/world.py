@@ -24,6 +24,7 @@ import shapely
 from scipy import ndimage
 from shapely.geometry.base import BaseGeometry
 
+from ..config.rules import Domain, PositiveFloat, Rows3Obstacles, check_value
 from ..errors import ConfigError
 from .cover import circle_cover
 from .occupancy import OccupancyMap, read_map
@@ -88,35 +89,27 @@ class World:
                 )
             occupancy = read_map(occupancy)
         object.__setattr__(self, "map", occupancy)
-        if self.domain is None:
+        # each key's own rule is the configuration's ([world], swarmcov.config.rules); the checks
+        # across keys (an ordered domain, a grid finer than it, shapes inside it) are the world's
+        given = self.domain
+        if given is None:
             given = occupancy.extent if occupancy is not None else _UNIT
-        else:
-            given = self.domain
-        dom = tuple(float(v) for v in given)
-        if len(dom) != 4:
-            raise ConfigError(f"world.domain: must be [xmin, xmax, ymin, ymax], got {self.domain}")
+        dom = check_value(Domain, given, "world.domain", ConfigError)
         xmin, xmax, ymin, ymax = dom
-        if not (np.all(np.isfinite(dom)) and xmax > xmin and ymax > ymin):
+        if not (xmax > xmin and ymax > ymin):
             raise ConfigError(
                 f"world.domain: need finite xmin < xmax and ymin < ymax, got {list(dom)}"
             )
         object.__setattr__(self, "domain", dom)
-        if not (np.isfinite(self.spacing) and self.spacing > 0):
-            raise ConfigError(f"world.spacing: must be > 0, got {self.spacing}")
-        if self.spacing > min(xmax - xmin, ymax - ymin):
+        spacing = check_value(PositiveFloat, self.spacing, "world.spacing", ConfigError)
+        if spacing > min(xmax - xmin, ymax - ymin):
             raise ConfigError(
-                f"world.spacing: must not exceed the domain's smaller side, got {self.spacing}"
+                f"world.spacing: must not exceed the domain's smaller side, got {spacing}"
             )
-        obs = np.asarray(self.obstacles, dtype=float)
-        if obs.size == 0:
-            obs = np.zeros((0, 3))
-        if obs.ndim != 2 or obs.shape[1] != 3:
-            raise ConfigError(
-                f"world.obstacles: must be a list of [x, y, radius], got shape {obs.shape}"
-            )
+        object.__setattr__(self, "spacing", spacing)
+        rows = check_value(Rows3Obstacles, self.obstacles, "world.obstacles", ConfigError)
+        obs = np.array(rows, dtype=float).reshape(-1, 3)
         for k, (x, y, r) in enumerate(obs):
-            if not np.all(np.isfinite((x, y, r))):
-                raise ConfigError(f"world.obstacles[{k}]: values must be finite, got {[x, y, r]}")
             if r <= 0:
                 raise ConfigError(f"world.obstacles[{k}]: radius must be > 0, got {r}")
             if not (xmin <= x <= xmax and ymin <= y <= ymax):
