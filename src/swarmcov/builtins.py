@@ -28,12 +28,14 @@ from .estimation import (
 )
 from .field import SensoryField
 from .field import factories as fields
+from .field.terrain import terrain_field
 from .mission.replan import ReplanEvery
 from .mission.strategies import AllArrived, MajorityArrived
 from .navigation import HRVONavigator
 from .partition import VoronoiPartition
 from .planning import GridPlanner
 from .registry import register
+from .robots.dynamics import DoubleIntegrator, SingleIntegrator, Unicycle
 from .sensing import FootprintSensor, PointSensor
 
 __all__ = ["BUILTINS"]
@@ -60,6 +62,7 @@ BUILTINS: tuple[tuple[str, str, Any, str], ...] = (
         "weighted bivariate normal densities (components)",
     ),
     ("field", "raster", fields.raster_field, "a .npy, .csv or .png grid, bilinear (file, extent)"),
+    ("field", "terrain", terrain_field, "matplotlib's sample elevation model, normalised (extent)"),
     (
         "field",
         "coverage_control",
@@ -88,6 +91,19 @@ BUILTINS: tuple[tuple[str, str, Any, str], ...] = (
         "grid",
         GridGaussianProcess,
         "GP from per-cell counts and sums, solved when read (tol, variance_tol)",
+    ),
+    ("dynamics", "single_integrator", SingleIntegrator, "the ideal point"),
+    (
+        "dynamics",
+        "double_integrator",
+        DoubleIntegrator,
+        "velocity changes by at most a_max * dt a step",
+    ),
+    (
+        "dynamics",
+        "unicycle",
+        Unicycle,
+        "differential drive (v, omega), steered by a point ahead (omega_max, lookahead)",
     ),
 )
 

@@ -1,5 +1,5 @@
 """One registry for every pluggable stage: fields, sensors, estimators, partitions, controllers,
-planners, navigators and strategies.
+planners, navigators, strategies and robot dynamics.
 
 A user adds an implementation from Python and then names it in a scenario file. A stage is a
 class that owns its parameters: ``Params``, a dataclass (or pydantic model) of its keys with
@@ -9,6 +9,7 @@ calls, which reads them from the stage's table (``config.controller.params``)::
     import dataclasses
     import swarmcov
     from swarmcov.config.rules import NonNegativeFloat
+    from swarmcov.config.stages import own_params
 
     @dataclasses.dataclass(frozen=True)
     class GreedyParams:
@@ -21,7 +22,7 @@ calls, which reads them from the stage's table (``config.controller.params``)::
 
         @classmethod
         def from_config(cls, config, world, planner):
-            return cls(**config.controller.params)
+            return cls(**own_params(cls, config.controller))  # its keys of [controller]
 
         def decide(self, observation, rng): ...
 
@@ -31,10 +32,9 @@ calls, which reads them from the stage's table (``config.controller.params``)::
     )
 
 Any callable ``factory(config, world, *stages)`` registers as well, with ``params=`` its keys'
-class when it has any (``swarmcov.register("controller", "mine", make_mine)``).
-
-or, for an installed package, through the ``swarmcov.plugins`` entry-point group: each entry
-point names a callable that is called once, with no arguments, and registers what it brings.
+class when it has any (``swarmcov.register("controller", "mine", make_mine)``). An installed
+package registers through the ``swarmcov.plugins`` entry-point group: each entry point names a
+callable that is called once, with no arguments, and registers what it brings.
 
 The shipped stages are the table :data:`swarmcov.builtins.BUILTINS`, registered the first time
 the registry is used. The configuration takes its choices from here, so an unknown name is an
@@ -56,14 +56,17 @@ __all__ = ["KINDS", "Entry", "available", "get", "register", "unregister"]
 KINDS: dict[str, str] = {
     "field": "factory(config, world) -> Field: values(points (q, 2)) -> (q,)",
     "sensor": "factory(config, world, field) -> Sensor: measure(positions, rng) -> Measurements",
-    "estimator": "factory(config, world) -> Estimator: add, grid_mean_variance, predict",
+    "estimator": "factory(config, world) -> Estimator: attach_grid, add, grid_mean_variance",
     "partition": "factory(config, world, planner) -> Partition: split(...) -> Cells",
     "controller": "factory(config, world, planner) -> Controller: decide(observation, rng)",
-    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of",
+    "planner": "factory(config, world) -> Planner: resolve_goals, plan_many, components_of, "
+    "geodesic_to_cells",
     "navigator": "factory(config, world) -> Navigator: step(positions, velocities, preferred)",
     "strategy": "factory(config) -> Strategy: iteration_over(arrived, step), mission_over",
+    "dynamics": "factory(config, world) -> Dynamics: points, propose, commit (swarmcov.robots)",
 }
-"""The pluggable kinds and the shape of their factories."""
+"""The pluggable kinds and the shape of their factories; the stages' protocols are in
+:mod:`swarmcov.protocols`."""
 
 ENTRY_POINT_GROUP = "swarmcov.plugins"
 

@@ -44,6 +44,7 @@ __all__ = [
     "show",
     "PositiveFloat",
     "NonNegativeFloat",
+    "FiniteFloat",
     "Count",
     "Natural",
     "HorizonSeconds",
@@ -177,6 +178,9 @@ NonNegativeFloat = Annotated[
     BeforeValidator(_number),
     Field(ge=0, allow_inf_nan=False),
     Rule("a finite number >= 0"),
+]
+FiniteFloat = Annotated[
+    float, BeforeValidator(_number), Field(allow_inf_nan=False), Rule("a finite number")
 ]
 
 

@@ -31,6 +31,7 @@ from .rules import (
     Rows3Obstacles,
     Rule,
     Text,
+    _integral,
     fail,
     show,
 )
@@ -111,6 +112,16 @@ NoiseVariance = Annotated[
     Rule(f"a finite number >= {NOISE_FLOOR:g} (the noise floor)"),
 ]
 Strategy = Annotated[int | str, BeforeValidator(_strategy), Rule("a strategy")]
+#: ``estimation.fit_points``: an integer >= 2 (a fit needs two points).
+FitPoints = Annotated[
+    int, BeforeValidator(_integral), Field(strict=True, ge=2), Rule("an integer >= 2")
+]
+GrowthFactor = Annotated[
+    float,
+    BeforeValidator(lambda v: v.item() if isinstance(v, np.generic) else v),
+    Field(gt=1, allow_inf_nan=False, strict=False),
+    Rule("a finite number > 1"),
+]
 
 
 # ------------------------------------------------------------------------------- sections
@@ -139,8 +150,8 @@ class SensingConfig(StageSection):
         return self
 
 
-class RobotsConfig(Section):
-    """Swarm size, body radius, clearance margin and start positions.
+class RobotsConfig(StageSection):
+    """Swarm size, body radius, clearance margin, start positions and dynamics.
 
     ``start = "pack"`` places ``count`` robots on a hexagonal lattice of pitch
     ``2 * (radius + clearance)`` nearest to ``center`` (default: the domain centre);
@@ -148,9 +159,16 @@ class RobotsConfig(Section):
     ``positions_file`` (CoverageControl's ``.pos``, one ``x y`` a line, or CSV ``x,y`` with or
     without a header; a relative path in a scenario file is read against its folder) when the
     mission starts, and ``count`` must equal the number of positions in the file.
+
+    ``dynamics`` names the registered robot dynamics (:mod:`swarmcov.robots`):
+    ``"single_integrator"`` (the ideal point, the default), ``"double_integrator"`` (``a_max``)
+    or ``"unicycle"`` (``omega_max``, ``lookahead``, ``heading``); its parameters are further
+    keys of ``[robots]``.
     """
 
     section: ClassVar[str] = "robots"
+    stage_kind: ClassVar[str] = "dynamics"
+    stage_key: ClassVar[str] = "dynamics"
     count: Count = 8
     radius: PositiveFloat = 0.02
     clearance: NonNegativeFloat = 0.01
@@ -158,6 +176,13 @@ class RobotsConfig(Section):
     center: Point2 | None = None
     positions: Points2 = ()
     positions_file: Text | None = None
+    dynamics: str = "single_integrator"
+
+    def table(self) -> dict[str, Any]:
+        out = super().table()
+        if out.get("dynamics") == "single_integrator":  # the default, written only when chosen
+            del out["dynamics"]  # otherwise: the files of an ideal team stay as they were
+        return out
 
     @model_validator(mode="after")
     def _start(self) -> RobotsConfig:
@@ -191,6 +216,10 @@ class EstimationConfig(StageSection):
     """Gaussian Process: kernel ``gaussian`` exp(-d^2/scale) or ``exponential`` exp(-d/scale).
 
     ``noise_variance`` is the model's; when absent it equals ``field.noise_variance``.
+    ``hyperparameters``: ``"fixed"`` (the default: ``scale`` and ``noise_variance`` as given)
+    or ``"marginal_likelihood"`` (learned from the measurements, starting from them; refitted
+    every ``refit_every`` iterations and whenever the measurements have grown ``refit_growth``
+    times, on at most ``fit_points`` raw measurements or visited cells; docs/estimation.md).
     """
 
     section: ClassVar[str] = "estimation"
@@ -200,6 +229,10 @@ class EstimationConfig(StageSection):
     kernel: Literal["gaussian", "exponential"] = "gaussian"
     scale: PositiveFloat = 0.04
     noise_variance: NoiseVariance | None = None
+    hyperparameters: Literal["fixed", "marginal_likelihood"] = "fixed"
+    refit_every: Count = 10
+    refit_growth: GrowthFactor = 2.0
+    fit_points: FitPoints = 300
 
 
 class PartitionConfig(StageSection):

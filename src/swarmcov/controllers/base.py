@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from ..config.stages import own_params
+from ..protocols import Controller
 from ..world import World
 
 __all__ = ["Controller", "Decision", "Distance", "Observation", "Relocating"]
@@ -74,13 +75,6 @@ class Decision:
 
     goals: np.ndarray
     explore: np.ndarray
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """``decide(observation, rng) -> Decision``."""
-
-    def decide(self, observation: Observation, rng: np.random.Generator) -> Decision: ...
 
 
 class Relocating:

@@ -1,4 +1,5 @@
-"""Shared pieces of the estimators: kernels, input checks, the protocol, the BLAS pin.
+"""Shared pieces of the estimators: kernels, input checks, the BLAS pin (and the protocol,
+:class:`swarmcov.protocols.Estimator`, re-exported).
 
 The prior is a zero-mean Gaussian Process with unit prior variance ``k(x, x) = 1``
 (:data:`PRIOR_VARIANCE`) and one of the kernels in :data:`KERNELS`. :func:`kernel_matrix`
@@ -21,14 +22,16 @@ from __future__ import annotations
 import functools
 import threading
 from collections.abc import Callable
-from typing import Any, Literal, Protocol, TypeVar, get_args, runtime_checkable
+from typing import Any, Literal, TypeVar, get_args
 
 import numpy as np
 from scipy.spatial.distance import cdist
 from threadpoolctl import ThreadpoolController
 
 from ..config.rules import PositiveFloat, check_value
+from ..config.stages import own_params
 from ..errors import ConfigError
+from ..protocols import Estimator
 
 __all__ = [
     "CHUNK_ELEMENTS",
@@ -73,13 +76,28 @@ def check_noise(noise_variance: object) -> float:
 class FromConfig:
     """The registry's factory of an estimator, ``from_config(config, world)``: the
     configuration's ``estimation.kernel``, ``scale`` and model noise variance
-    (:attr:`~swarmcov.config.Config.model_noise_variance`)."""
+    (:attr:`~swarmcov.config.Config.model_noise_variance`), and the estimator's own keys of
+    ``[estimation]`` (those of its ``Params``, when it has one); with
+    ``estimation.hyperparameters = "marginal_likelihood"``, wrapped in the estimator that learns
+    the scale and the noise (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`)."""
 
     @classmethod
     def from_config(cls, config: Any, world: Any) -> Any:
         e = config.estimation
-        make: Callable[..., Any] = cls
-        return make(kernel=e.kernel, scale=e.scale, noise_variance=config.model_noise_variance)
+        own = own_params(cls, e)
+        build: Callable[..., Any] = cls
+
+        def make(scale: float, noise_variance: float) -> Any:
+            return build(kernel=e.kernel, scale=scale, noise_variance=noise_variance, **own)
+
+        if e.hyperparameters == "fixed":
+            return make(e.scale, config.model_noise_variance)
+        from .hyper import FitSettings, FittedGaussianProcess
+
+        settings = FitSettings(
+            refit_every=e.refit_every, refit_growth=e.refit_growth, max_points=e.fit_points
+        )
+        return FittedGaussianProcess(make, e.kernel, e.scale, config.model_noise_variance, settings)
 
 
 def as_points(points: object, name: str = "points") -> np.ndarray:
@@ -178,25 +196,3 @@ def one_blas_thread(method: _F) -> _F:
             _exit_pin()
 
     return pinned  # type: ignore[return-value]
-
-
-# ---------------------------------------------------------------------------- protocol
-@runtime_checkable
-class Estimator(Protocol):
-    """What the mission needs from an estimator of the sensory function.
-
-    ``add`` takes measurements ``points`` ``(m, 2)`` with ``values`` ``(m,)``; ``predict`` returns
-    posterior mean and variance ``(q,)`` at ``points`` ``(q, 2)``. ``attach_grid`` fixes a grid
-    ``(q, 2)`` whose posterior ``grid_mean_variance`` keeps up to date as data arrive.
-    """
-
-    @property
-    def n_points(self) -> int: ...
-
-    def add(self, points: np.ndarray, values: np.ndarray) -> None: ...
-
-    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def attach_grid(self, grid: np.ndarray) -> None: ...
-
-    def grid_mean_variance(self) -> tuple[np.ndarray, np.ndarray]: ...

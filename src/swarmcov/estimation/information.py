@@ -13,18 +13,17 @@ Shapes: points ``(m, 2)``, values ``(m,)``, grid ``(q, 2)``, predictions ``(q,)`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.linalg.blas import dsymm, dtrmm, dtrmv
 from scipy.linalg.lapack import dpotrf, dpotri, dpotrs, dtrtri
 
 from ..config.rules import NonNegativeFloat, PositiveFloat, check_value
-from ..config.stages import own_params
 from ..errors import ConfigError
 from .base import (
     CHUNK_ELEMENTS,
     PRIOR_VARIANCE,
+    FromConfig,
     as_points,
     as_values,
     check_kernel,
@@ -68,7 +67,7 @@ class GridParams:
     and the mean from ``tol``'s by conjugate gradients (:class:`GridGaussianProcess`)."""
 
 
-class GridGaussianProcess(CellStatistics):
+class GridGaussianProcess(CellStatistics, FromConfig):
     """GP regression on measurements at the points of a fixed grid, from counts and sums.
 
     Each measurement is moved to the nearest point of the grid given to :meth:`attach_grid`
@@ -173,18 +172,6 @@ class GridGaussianProcess(CellStatistics):
         self._mean_w = np.empty(0)
         self._mean = np.empty(0)
         self._var = np.empty(0)
-
-    @classmethod
-    def from_config(cls, config: Any, world: Any) -> GridGaussianProcess:
-        """The registry's factory (``estimation.method = "grid"``): the kernel, scale and model
-        noise variance, and ``estimation.tol`` and ``variance_tol`` (:class:`GridParams`)."""
-        e = config.estimation
-        return cls(
-            kernel=e.kernel,
-            scale=e.scale,
-            noise_variance=config.model_noise_variance,
-            **own_params(cls, e),
-        )
 
     def __repr__(self) -> str:
         return (

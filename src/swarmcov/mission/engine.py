@@ -41,7 +41,7 @@ from ..navigation import HRVONavigator, obstacle_segments
 from ..navigation.safety import MARGIN_REL, safe_velocities
 from ..partition import coverage_cost
 from ..planning import PaddedRoutes, segment_clear
-from ..record import METRIC_COLUMNS, Result, provenance
+from ..record import METRIC_COLUMNS, Result, metric_columns, provenance
 from ..seeds import check_seed
 from ..sensing import Measurements
 from ..world.precision import check_precision
@@ -134,6 +134,9 @@ class Mission:
         # recorder's measurements added, None a read of the posterior
         self._estimator_calls: list[tuple[int, int] | None] = []
         self._broken: str | None = None
+        self.dynamics = make("dynamics", c.robots.dynamics, "robots.dynamics", world)
+        self.dynamics.reset(positions)
+        self.dynamics.record(0)
         self.navigator = make("navigator", c.navigation.navigator, "navigation.navigator", world)
         strategy = c.mission.strategy_name
         self.strategy = registry.get("strategy", strategy, key="mission.strategy").factory(c)
@@ -302,6 +305,7 @@ class Mission:
             self.controller,
             self.navigator,
             self.strategy,
+            self.dynamics,
         )
 
     def _add_measurements(self, it: int, robots: Any, points: Any, values: Any) -> None:
@@ -336,6 +340,14 @@ class Mission:
         return observation
 
     def _act(self, decision: Decision | None) -> dict[str, Any]:
+        it = self._begin_act(decision)
+        with self.recorder.timed("navigation"):
+            for _ in self._navigation(it):  # the mission moves the robots itself
+                pass
+        return self._end_act(it)
+
+    def _begin_act(self, decision: Decision | None) -> int:
+        """The decision taken, the iteration's logs and the planning; returns the iteration."""
         assert self._pending is not None  # checked by act(); step() has just observed
         it = self._state.iteration + 1
         s, rec = self._state, self.recorder
@@ -346,8 +358,11 @@ class Mission:
         rec.log(**self._pending[1])
         with rec.timed("planning"):
             self._plan(it)
-        with rec.timed("navigation"):
-            self._navigate(it)
+        return it
+
+    def _end_act(self, it: int) -> dict[str, Any]:
+        """The measurements along the iteration's paths, and its metrics row."""
+        s, rec = self._state, self.recorder
         with rec.timed("estimation"):
             self._measure_along(it)
         s.iteration = it
@@ -427,8 +442,13 @@ class Mission:
         s.routes = tuple(self.planner.plan_many(s.positions, s.goals))
         self.recorder.routes(it, s.routes)
 
-    def _navigate(self, it: int) -> None:
-        """Navigator steps toward the route waypoints until the strategy ends the iteration."""
+    def _navigation(self, it: int) -> Iterator[np.ndarray]:
+        """Navigator steps toward the route waypoints until the strategy ends the iteration.
+
+        A generator: each step yields the velocities ``(n, 2)`` the robots are to take for
+        ``navigation.dt`` and is sent back where they are then, ``(n, 2)`` world positions
+        (:class:`~swarmcov.robots.Driver`'s robots, moved elsewhere), or None: the mission
+        moves them itself (:meth:`_act`)."""
         s, nc, mc = self._state, self.config.navigation, self.config.mission
         padded = PaddedRoutes(s.routes)
         route_index = np.zeros(len(s.positions), dtype=int)
@@ -451,18 +471,24 @@ class Mission:
             )
             navigator = self._squeezer() if squeeze > 0 else self.navigator
             squeeze -= 1
-            if origin is None:
-                s.velocities = navigator.step(s.positions, s.velocities, preferred)
+            here = s.positions if origin is None else local
+            if self.dynamics.ideal:
+                s.velocities = navigator.step(here, s.velocities, preferred)
                 if navigator is not self.navigator:
-                    s.velocities = self._keep_clear(s.positions, s.velocities)
+                    s.velocities = self._keep_clear(here, s.velocities)
+            else:
+                s.velocities = self._realise(navigator, here, preferred)
+            given = yield s.velocities
+            if given is not None:  # where the robots are, moved by somebody else
+                s.positions = given
+                local = given if origin is None else given - origin
+            elif origin is None:
                 s.positions = s.positions + s.velocities * nc.dt
             else:  # integrated relative to the navigator's origin, rounded to the world's once
-                s.velocities = navigator.step(local, s.velocities, preferred)
-                if navigator is not self.navigator:
-                    s.velocities = self._keep_clear(local, s.velocities)
                 local = local + s.velocities * nc.dt
                 s.positions = origin + local
             s.steps += 1
+            self.dynamics.record(s.steps)
             s.time_s = s.steps * nc.dt
             self.recorder.stepped(it, s.positions, s.goals)
             if cost_every and s.steps % cost_every == 0:
@@ -557,13 +583,30 @@ class Mission:
             self._squeezing = nav
         return self._squeezing
 
-    def _keep_clear(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    def _realise(self, navigator: Any, here: np.ndarray, preferred: np.ndarray) -> np.ndarray:
+        """One step of robots with dynamics (:mod:`swarmcov.robots.dynamics`): the dynamics
+        turn the navigator's velocities into the centres' within the robots' limits, and the
+        exact safety projection on the real discs (:meth:`_keep_clear`: ``2 r`` between
+        robots, ``r`` from obstacles and walls, as the navigator's own projection keeps) has
+        the last word. ``here``: the centres, relative to the navigator's origin when it has
+        one."""
+        dyn, dt = self.dynamics, self.config.navigation.dt
+        desired = navigator.step(here, self._state.velocities, preferred)
+        radius = self.config.robots.radius
+        velocities = self._keep_clear(here, dyn.propose(desired, dt), radius)
+        dyn.commit(velocities, dt)
+        return velocities
+
+    def _keep_clear(
+        self, positions: np.ndarray, velocities: np.ndarray, keep: float | None = None
+    ) -> np.ndarray:
         """A squeeze step's ``velocities`` scaled down (:func:`~swarmcov.navigation.safety.
         safe_velocities`) so that no robot comes closer than ``r + c`` to an obstacle or the
         domain's walls (nor closer than it already is), the capsules of the obstacles' edges
         exactly, while ``2 r`` is kept between robots: the squeezer's own safety projection keeps
         ``r`` from its obstacles, and a navigator other than HRVO may not know the grown ones.
-        ``positions`` are relative to the navigator's origin when it has one (:meth:`_frame`)."""
+        ``positions`` are relative to the navigator's origin when it has one (:meth:`_frame`);
+        ``keep``: the distance kept from obstacles and walls instead of ``r + c``."""
         kept = getattr(self, "_clear_of", None)
         if kept is None:
             origin, _ = self._frame()
@@ -587,7 +630,7 @@ class Mission:
             domain=domain,
             segments=segments,
             margin_rel=rel,
-            obstacle_radius=rc.radius + rc.clearance,
+            obstacle_radius=rc.radius + rc.clearance if keep is None else keep,
         )
 
     def _frame(self) -> tuple[np.ndarray | None, np.ndarray]:
@@ -644,13 +687,16 @@ class Mission:
         def stack(name: str, dtype: Any, empty: tuple[int, ...]) -> np.ndarray:
             return np.array(logs[name], dtype=dtype) if logs[name] else np.zeros(empty, dtype)
 
-        metrics = {k: np.array([row[k] for row in rec.rows]) for k in METRIC_COLUMNS}
+        columns = metric_columns(rec.rows[0]) if rec.rows else METRIC_COLUMNS
+        metrics = {k: np.array([row[k] for row in rec.rows]) for k in columns}
         extras = {
             "routes": np.array(rec.route_rows, dtype=float).reshape(-1, 5),
             "centroids": stack("centroids", float, shape2),
             "raw_centroids": stack("raw_centroids", float, shape2),
             "moved": stack("moved", bool, (0, n)),
         }
+        if self.dynamics.headings:
+            extras["heading"] = np.array(self.dynamics.headings[: len(rec.positions)])
         history = {
             "generators": stack("generators", float, shape2),
             "labels": stack("labels", np.int32, (0, *world.shape)),

@@ -70,6 +70,7 @@ class NavigationTable(Section):
     w: NonNegativeFloat = 1.0
     time_horizon: PositiveFloat | None = None
     time_horizon_obstacles: PositiveFloat | None = None
+    unstick: bool = True
 
 
 class WorldTable(Section):
