@@ -11,7 +11,12 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, WhiteKernel
 
-from swarmcov import registry
+from swarmcov.estimation import (
+    AutoGaussianProcess,
+    CellGaussianProcess,
+    GaussianProcess,
+    GridGaussianProcess,
+)
 from swarmcov.estimation.hyper import (
     FitData,
     FitSettings,
@@ -24,6 +29,12 @@ from swarmcov.estimation.hyper import (
 
 pytestmark = pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 
+ESTIMATORS = {
+    "exact": GaussianProcess,
+    "cells": CellGaussianProcess,
+    "grid": GridGaussianProcess,
+    "auto": AutoGaussianProcess,
+}
 BOUNDS = ((1e-2, 1e2), (1e-3, 1.0), (1e-5, 1.0))  # sigma_f^2, s, sigma_n^2
 
 
@@ -133,8 +144,7 @@ def _grid(n: int = 12) -> np.ndarray:
 
 def _fitted(method: str, settings: FitSettings | None = None) -> FittedGaussianProcess:
     def make(scale: float, noise: float):
-        stage = registry.get("estimator", method).stage  # the estimator's class
-        return stage(kernel="gaussian", scale=scale, noise_variance=noise)
+        return ESTIMATORS[method](kernel="gaussian", scale=scale, noise_variance=noise)
 
     return FittedGaussianProcess(make, "gaussian", 0.4, 0.01, settings)
 

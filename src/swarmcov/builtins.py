@@ -28,6 +28,8 @@ from .estimation import (
 )
 from .field import SensoryField
 from .field import factories as fields
+from .field.drifting import DriftingField
+from .field.plume import PlumeField
 from .field.terrain import terrain_field
 from .mission.replan import ReplanEvery
 from .mission.strategies import AllArrived, MajorityArrived
@@ -69,6 +71,13 @@ BUILTINS: tuple[tuple[str, str, Any, str], ...] = (
         fields.coverage_control_field,
         "a CoverageControl environment file's world map (file)",
     ),
+    (
+        "field",
+        "drifting",
+        DriftingField,
+        "Gaussian features moving at their own velocities, reflected at the edges",
+    ),
+    ("field", "plume", PlumeField, "gas from sources carried by the wind and spread by diffusion"),
     ("controller", "clairvoyant", Clairvoyant, "Lloyd on the true field"),
     ("controller", "lloyd", Lloyd, "Lloyd on the posterior mean"),
     ("controller", "todescato2017", Todescato2017, "explore with probability MV_i^2"),

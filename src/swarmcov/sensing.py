@@ -38,11 +38,20 @@ class Measurements(NamedTuple):
     robots: np.ndarray
 
 
+def _time(t: float | None) -> float | None:
+    if t is None:
+        return None
+    if isinstance(t, bool) or not np.isfinite(t):
+        raise ValueError(f"t: must be a finite time in seconds, got {t!r}")
+    return float(t)
+
+
 class PointSensor:
     """The field at each robot plus independent Gaussian noise of ``noise_variance``.
 
     ``field`` is any callable ``points (q, 2) -> (q,)``. With ``noise_variance = 0`` no random
-    number is drawn.
+    number is drawn. ``measure(..., t=t)`` measures a time-varying field at time ``t``
+    (``field(points, t)``); without ``t`` the field is called as ``field(points)``.
     """
 
     @check_arguments
@@ -55,9 +64,12 @@ class PointSensor:
         """The registry's factory (``sensing.kind = "point"``): ``field.noise_variance``."""
         return cls(field, config.field.noise_variance)
 
-    def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
+    def measure(
+        self, positions: np.ndarray, rng: np.random.Generator, t: float | None = None
+    ) -> Measurements:
         points = np.asarray(positions, dtype=float).reshape(-1, 2)
-        values = self.field(points)
+        when = _time(t)
+        values = self.field(points) if when is None else self.field(points, when)
         if self.noise_variance > 0:
             values = values + rng.normal(0.0, np.sqrt(self.noise_variance), size=values.shape)
         return Measurements(points, values, np.arange(len(points)))
@@ -69,7 +81,8 @@ class FootprintSensor:
     The window is a square of side ``size`` (``shape = "square"``) or a disc of ``radius``
     (``shape = "disc"``) centred on the robot; a cell belongs to it when its centre does
     (boundary included). The values are the field at the cell centres (evaluated once, on the
-    grid). Measurements are ordered robot by robot, cells in C order within a window.
+    grid; with ``measure(..., t=t)``, the time-varying field at the windows' centres at time
+    ``t``). Measurements are ordered robot by robot, cells in C order within a window.
     """
 
     @check_arguments
@@ -91,6 +104,7 @@ class FootprintSensor:
         self.shape = shape
         self.half = float(given / 2.0 if shape == "square" else given)
         self.noise_variance = float(noise_variance)
+        self.field = field
         self.truth = np.asarray(field(world.centres), dtype=float).reshape(world.shape)
         h = world.spacing
         k = int(np.ceil(self.half / h)) + 1
@@ -111,8 +125,11 @@ class FootprintSensor:
             radius=sc.radius,
         )
 
-    def measure(self, positions: np.ndarray, rng: np.random.Generator) -> Measurements:
+    def measure(
+        self, positions: np.ndarray, rng: np.random.Generator, t: float | None = None
+    ) -> Measurements:
         w = self.world
+        when = _time(t)
         pos = np.asarray(positions, dtype=float).reshape(-1, 2)
         x0, _, y0, _ = w.domain
         h = w.spacing
@@ -130,8 +147,11 @@ class FootprintSensor:
             inside &= dx * dx + dy * dy <= self.half * self.half
         robots = np.nonzero(inside)[0]
         j, i = jj[inside], ii[inside]
-        values = self.truth[j, i]
+        points = np.column_stack([cx[inside], cy[inside]])
+        if when is None:
+            values = self.truth[j, i]
+        else:
+            values = np.asarray(self.field(points, when), dtype=float)
         if self.noise_variance > 0:
             values = values + rng.normal(0.0, np.sqrt(self.noise_variance), size=values.shape)
-        points = np.column_stack([cx[inside], cy[inside]])
         return Measurements(points, values, robots)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import functools
 import threading
 from collections.abc import Callable
-from typing import Any, Literal, TypeVar, get_args
+from typing import Any, ClassVar, Literal, TypeVar, get_args
 
 import numpy as np
 from scipy.spatial.distance import cdist
@@ -79,11 +79,19 @@ class FromConfig:
     (:attr:`~swarmcov.config.Config.model_noise_variance`), and the estimator's own keys of
     ``[estimation]`` (those of its ``Params``, when it has one); with
     ``estimation.hyperparameters = "marginal_likelihood"``, wrapped in the estimator that learns
-    the scale and the noise (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`)."""
+    the scale and the noise (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`); with
+    ``estimation.temporal``, its temporal form (:mod:`swarmcov.estimation.temporal`)."""
+
+    #: The name of this estimator's temporal form (``estimation.temporal``), if it has one.
+    temporal_form: ClassVar[str | None] = None
 
     @classmethod
     def from_config(cls, config: Any, world: Any) -> Any:
         e = config.estimation
+        if e.temporal not in (None, "none"):
+            from .temporal import temporal_estimator
+
+            return temporal_estimator(config, cls.temporal_form or cls.__name__)
         own = own_params(cls, e)
         build: Callable[..., Any] = cls
 

@@ -102,6 +102,8 @@ class CellGaussianProcess(CellStatistics, FromConfig):
     this size mostly adds contention.
     """
 
+    temporal_form = "cells"
+
     def __init__(
         self, kernel: str = "gaussian", scale: float = 0.04, noise_variance: float = 0.01
     ) -> None:

@@ -127,6 +127,7 @@ class GridGaussianProcess(CellStatistics, FromConfig):
     """
 
     Params = GridParams
+    temporal_form = "grid"
 
     def __init__(
         self,

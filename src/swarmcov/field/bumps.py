@@ -31,8 +31,8 @@ class SensoryField:
         """The registry's factory (``field.kind = "bumps"``): ``field.bumps`` and ``scale``."""
         return cls(np.asarray(config.field.bumps).reshape(-1, 3), config.field.scale)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """phi at ``points (q, 2)``, returns ``(q,)``."""
+    def __call__(self, points: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """phi at ``points (q, 2)``, returns ``(q,)``; a static field ignores the time ``t``."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(self.bumps) == 0:
             return np.zeros(len(pts))
