@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from .communication import Disk, Perfect
 from .controllers import (
     UCB,
     CentralizedCVT,
@@ -114,6 +115,8 @@ BUILTINS: tuple[tuple[str, str, Any, str], ...] = (
         Unicycle,
         "differential drive (v, omega), steered by a point ahead (omega_max, lookahead)",
     ),
+    ("communication", "perfect", Perfect, "every robot knows everything at once (one estimator)"),
+    ("communication", "disk", Disk, "links within range_m; loss, latency, bandwidth, walls"),
 )
 
 
