@@ -79,11 +79,11 @@ def test_dynamics_parameters_are_keys_of_robots_and_round_trip():
         (["robots.dynamics=bicycle"], r"robots\.dynamics: must be one of 'single_integrator'"),
         (
             ["robots.dynamics=double_integrator", "robots.a_max=0"],
-            r"robots\.a_max: must be greater than 0",
+            r"robots\.a_max: must be a finite number > 0",
         ),
         (
             ["robots.dynamics=unicycle", "robots.omega_max=-1"],
-            r"robots\.omega_max: must be greater than 0",
+            r"robots\.omega_max: must be a finite number > 0",
         ),
         (["robots.dynamics=unicycle", "robots.heading=nan"], r"robots\.heading: .*finite"),
         (["robots.a_max=1"], r"robots\.a_max: unknown key; allowed keys of \[robots\]"),

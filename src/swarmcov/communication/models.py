@@ -23,6 +23,8 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import AfterValidator, Field
 
+from ..config.stages import own_params
+
 __all__ = ["Disk", "DiskParams", "Perfect", "PerfectParams", "disk_links"]
 
 
@@ -35,6 +37,12 @@ class Perfect:
     """Every message arrives at once, everywhere: the centralised mission of the paper."""
 
     perfect = True
+    Params = PerfectParams
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Perfect:
+        """The registry's factory (``communication.model = "perfect"``)."""
+        return cls()
 
 
 def _not_nan(value: float) -> float:
@@ -92,6 +100,7 @@ class Disk:
     through the world's obstacles), and the message rules of :class:`DiskParams`."""
 
     perfect = False
+    Params = DiskParams
 
     def __init__(
         self,
@@ -121,6 +130,12 @@ class Disk:
         self.latency_steps = int(latency_steps)
         self.bandwidth = None if bandwidth is None else int(bandwidth)
         self.blocked_by_obstacles = bool(blocked_by_obstacles)
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Disk:
+        """The registry's factory (``communication.model = "disk"``): the world, and the keys
+        of :class:`DiskParams`."""
+        return cls(world, **own_params(cls, config.communication))
 
     def links(self, positions: np.ndarray) -> np.ndarray:
         """The link graph at ``positions`` (:func:`disk_links`)."""

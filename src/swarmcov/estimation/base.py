@@ -22,12 +22,14 @@ from __future__ import annotations
 import functools
 import threading
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar, get_args
 
 import numpy as np
 from scipy.spatial.distance import cdist
 from threadpoolctl import ThreadpoolController
 
+from ..config.rules import PositiveFloat, check_value
+from ..config.stages import own_params
 from ..errors import ConfigError
 from ..protocols import Estimator
 
@@ -46,7 +48,9 @@ __all__ = [
     "readonly",
 ]
 
-KERNELS: tuple[str, ...] = ("gaussian", "exponential")
+Kernel = Literal["gaussian", "exponential"]
+"""The kernel forms (``estimation.kernel``)."""
+KERNELS: tuple[str, ...] = get_args(Kernel)
 """Names of the available kernels."""
 
 PRIOR_VARIANCE = 1.0
@@ -58,32 +62,50 @@ CHUNK_ELEMENTS = 1 << 24
 
 # --------------------------------------------------------------------------- validation
 def check_kernel(kind: object, scale: object) -> tuple[str, float]:
-    """The kernel's name and its scale as a float; :class:`ConfigError` unless valid."""
-    if kind not in KERNELS:
-        allowed = ", ".join(repr(k) for k in KERNELS)
-        raise ConfigError(f"estimation.kernel: must be one of {allowed}, got {kind!r}")
-    try:
-        s = float(scale)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(f"estimation.scale: must be a number > 0, got {scale!r}") from None
-    if not (np.isfinite(s) and s > 0):
-        raise ConfigError(f"estimation.scale: must be finite and > 0, got {scale!r}")
-    return str(kind), s
+    """The kernel's name and its scale as a float; :class:`ConfigError` unless valid (the rules
+    of ``estimation.kernel`` and ``estimation.scale``)."""
+    kernel = check_value(Kernel, kind, "estimation.kernel", ConfigError)
+    return kernel, check_value(PositiveFloat, scale, "estimation.scale", ConfigError)
 
 
 def check_noise(noise_variance: object) -> float:
     """The noise variance as a float; :class:`ConfigError` unless finite and > 0."""
-    try:
-        s2 = float(noise_variance)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"estimation.noise_variance: must be a number > 0, got {noise_variance!r}"
-        ) from None
-    if not (np.isfinite(s2) and s2 > 0):
-        raise ConfigError(
-            f"estimation.noise_variance: must be finite and > 0, got {noise_variance!r}"
+    return check_value(PositiveFloat, noise_variance, "estimation.noise_variance", ConfigError)
+
+
+class FromConfig:
+    """The registry's factory of an estimator, ``from_config(config, world)``: the
+    configuration's ``estimation.kernel``, ``scale`` and model noise variance
+    (:attr:`~swarmcov.config.Config.model_noise_variance`), and the estimator's own keys of
+    ``[estimation]`` (those of its ``Params``, when it has one); with
+    ``estimation.hyperparameters = "marginal_likelihood"``, wrapped in the estimator that learns
+    the scale and the noise (:class:`~swarmcov.estimation.hyper.FittedGaussianProcess`); with
+    ``estimation.temporal``, its temporal form (:mod:`swarmcov.estimation.temporal`)."""
+
+    #: The name of this estimator's temporal form (``estimation.temporal``), if it has one.
+    temporal_form: ClassVar[str | None] = None
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Any:
+        e = config.estimation
+        if e.temporal not in (None, "none"):
+            from .temporal import temporal_estimator
+
+            return temporal_estimator(config, cls.temporal_form or cls.__name__)
+        own = own_params(cls, e)
+        build: Callable[..., Any] = cls
+
+        def make(scale: float, noise_variance: float) -> Any:
+            return build(kernel=e.kernel, scale=scale, noise_variance=noise_variance, **own)
+
+        if e.hyperparameters == "fixed":
+            return make(e.scale, config.model_noise_variance)
+        from .hyper import FitSettings, FittedGaussianProcess
+
+        settings = FitSettings(
+            refit_every=e.refit_every, refit_growth=e.refit_growth, max_points=e.fit_points
         )
-    return s2
+        return FittedGaussianProcess(make, e.kernel, e.scale, config.model_noise_variance, settings)
 
 
 def as_points(points: object, name: str = "points") -> np.ndarray:

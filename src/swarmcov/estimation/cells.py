@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 from . import base
 from .base import (
     PRIOR_VARIANCE,
+    FromConfig,
     as_points,
     as_values,
     check_kernel,
@@ -62,7 +63,7 @@ class CellStatistics:
         return readonly(self._sums)
 
 
-class CellGaussianProcess(CellStatistics):
+class CellGaussianProcess(CellStatistics, FromConfig):
     """GP regression on measurements snapped to the points of a fixed grid, in Kalman form.
 
     Each measurement is moved to the nearest point of the grid given to :meth:`attach_grid`
@@ -100,6 +101,8 @@ class CellGaussianProcess(CellStatistics):
     process's setting: their results do not depend on it, and a second BLAS thread on updates
     this size mostly adds contention.
     """
+
+    temporal_form = "cells"
 
     def __init__(
         self, kernel: str = "gaussian", scale: float = 0.04, noise_variance: float = 0.01

@@ -63,6 +63,12 @@ class DriftingField:
     extent: tuple[float, float, float, float]
 
     time_varying: ClassVar[bool] = True
+    Params: ClassVar[type] = DriftingParams
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> DriftingField:
+        """The registry's factory (``field.kind = "drifting"``): :func:`drifting_field`."""
+        return drifting_field(config, world)
 
     def __post_init__(self) -> None:
         f = np.array(self.features, dtype=float).reshape(-1, 6)

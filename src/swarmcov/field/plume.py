@@ -360,6 +360,12 @@ class PlumeField:
     frame_s: float = 1.0
 
     time_varying: ClassVar[bool] = True
+    Params: ClassVar[type] = PlumeParams
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> PlumeField:
+        """The registry's factory (``field.kind = "plume"``): :func:`plume_field`."""
+        return plume_field(config, world)
 
     def __post_init__(self) -> None:
         self._restart()

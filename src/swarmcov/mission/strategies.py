@@ -13,7 +13,7 @@ paper's does.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +25,16 @@ if TYPE_CHECKING:
 __all__ = ["AllArrived", "MajorityArrived", "Strategy"]
 
 
-class AllArrived:
+class Parameterless:
+    """A strategy without parameters: its registry factory ``from_config(config)`` is the
+    class itself."""
+
+    @classmethod
+    def from_config(cls, config: Any) -> Any:
+        return cls()
+
+
+class AllArrived(Parameterless):
     """Strategy 1: navigate until every robot has arrived."""
 
     keeps_decisions = False
@@ -37,7 +46,7 @@ class AllArrived:
         return False
 
 
-class MajorityArrived:
+class MajorityArrived(Parameterless):
     """Strategy 2: navigate until more than half of the robots have arrived."""
 
     keeps_decisions = True

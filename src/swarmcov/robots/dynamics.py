@@ -56,18 +56,13 @@ and the heading turns toward the goal, so a free robot comes to its goal.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Annotated, Any
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
-from pydantic import BeforeValidator, Field
 
-from ..config.rules import PositiveFloat, Rule, _number
-
-#: A finite number (an angle in radians).
-FiniteFloat = Annotated[
-    float, BeforeValidator(_number), Field(allow_inf_nan=False), Rule("a finite number")
-]
+from ..config.rules import FiniteFloat, PositiveFloat, check_arguments
+from ..config.stages import own_params
 
 __all__ = [
     "DoubleIntegrator",
@@ -89,6 +84,11 @@ class Dynamics:
 
     def __init__(self) -> None:
         self.headings: list[np.ndarray] = []  # the heading at every recorded step
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Any:
+        """The registry's factory (``robots.dynamics``): a model without parameters."""
+        return cls()
 
     def reset(self, centres: np.ndarray) -> None:
         """Start from rest at ``centres (n, 2)``."""
@@ -135,13 +135,19 @@ class DoubleIntegrator(Dynamics):
     most ``a_max * dt``. :attr:`hard_brakes` counts the robot-steps where the safety projection
     slowed a robot more than ``a_max`` allows."""
 
-    def __init__(self, a_max: float) -> None:
+    Params = DoubleIntegratorParams
+
+    @check_arguments
+    def __init__(self, a_max: PositiveFloat) -> None:
         super().__init__()
-        if not (math.isfinite(a_max) and a_max > 0):
-            raise ValueError(f"a_max: must be a finite number > 0, got {a_max!r}")
         self.a_max = float(a_max)
         self.velocity = np.zeros((0, 2))
         self.hard_brakes = 0
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> DoubleIntegrator:
+        """``robots.dynamics = "double_integrator"`` with ``a_max``."""
+        return cls(**own_params(cls, config.robots))
 
     def reset(self, centres: np.ndarray) -> None:
         self.velocity = np.zeros_like(centres, dtype=float)
@@ -176,21 +182,32 @@ class Unicycle(Dynamics):
     ``lookahead`` ahead of its axle (see the module's docstring): pose ``(x, y, theta)``,
     commands ``v`` in ``[-v_max, v_max]`` and ``omega`` in ``[-omega_max, omega_max]``."""
 
+    Params = UnicycleParams
+
+    @check_arguments
     def __init__(
-        self, v_max: float, omega_max: float, lookahead: float, heading: float = 0.0
+        self,
+        v_max: PositiveFloat,
+        omega_max: PositiveFloat,
+        lookahead: PositiveFloat,
+        heading: FiniteFloat = 0.0,
     ) -> None:
         super().__init__()
-        for name, value in (("v_max", v_max), ("omega_max", omega_max), ("lookahead", lookahead)):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
-        if not math.isfinite(heading):
-            raise ValueError(f"heading: must be a finite number, got {heading!r}")
         self.v_max, self.omega_max = float(v_max), float(omega_max)
         self.lookahead = float(lookahead)
         self.start_heading = float(heading)
         self.theta = np.zeros(0)
         self.v = np.zeros(0)
         self.omega = np.zeros(0)
+
+    @classmethod
+    def from_config(cls, config: Any, world: Any) -> Unicycle:
+        """``robots.dynamics = "unicycle"`` with ``omega_max``, ``lookahead`` (default half of
+        ``robots.radius``) and ``heading``, at the mission's speed limit."""
+        rc = config.robots
+        p = {**asdict(UnicycleParams()), **own_params(cls, rc)}
+        lookahead = p["lookahead"] if p["lookahead"] is not None else 0.5 * rc.radius
+        return cls(config.navigation.v_max, p["omega_max"], lookahead, p["heading"])
 
     def reset(self, centres: np.ndarray) -> None:
         n = len(centres)
@@ -230,21 +247,3 @@ class Unicycle(Dynamics):
 def _wrap(angle: Any) -> Any:
     """``angle`` in ``[-pi, pi)``."""
     return (np.asarray(angle, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def single_integrator(config: Any, world: Any) -> SingleIntegrator:
-    """``robots.dynamics = "single_integrator"``."""
-    return SingleIntegrator()
-
-
-def double_integrator(config: Any, world: Any) -> DoubleIntegrator:
-    """``robots.dynamics = "double_integrator"`` with ``a_max``."""
-    return DoubleIntegrator(config.robots.params["a_max"])
-
-
-def unicycle(config: Any, world: Any) -> Unicycle:
-    """``robots.dynamics = "unicycle"`` with ``omega_max``, ``lookahead`` (default half of
-    ``robots.radius``) and ``heading``."""
-    rc, p = config.robots, config.robots.params
-    lookahead = p["lookahead"] if p["lookahead"] is not None else 0.5 * rc.radius
-    return Unicycle(config.navigation.v_max, p["omega_max"], lookahead, p["heading"])
