@@ -179,12 +179,6 @@ def _as_points(name: str, value: Any, n: int | None = None) -> np.ndarray:
     return arr
 
 
-# The attributes of HRVONavigator its step's settings are made from (_step_settings).
-_SETTINGS_FROM = frozenset(
-    ("radius", "clearance", "_margin_rel", "v_max", "dt", "w", "_tau_r", "_tau_o", "_dist", "_kmax",
-     "domain")
-)  # fmt: skip
-
 # Names of the inputs of HRVONavigator.step, in the order of navigate_step's error codes.
 _INPUT_NAMES = ("positions", "velocities", "preferred")
 
@@ -396,18 +390,16 @@ class HRVONavigator:
         self.fallback_count_ = fallbacks
         return out
 
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _SETTINGS_FROM:  # navigate_step's settings are made again at the next step
-            object.__setattr__(self, "_settings", None)
-        object.__setattr__(self, name, value)
-
     def _step_settings(self) -> np.ndarray:
         """The scalars of :meth:`step` as :func:`~swarmcov.navigation._kernels.navigate_step`
-        takes them, kept until one of the attributes they come from is set again (making them
-        costs more than a step of 8 robots, and so would comparing them at every step)."""
-        settings = getattr(self, "_settings", None)
-        if settings is None:
-            settings = step_settings(
+        takes them, made again only when one of them has changed (making them costs more than
+        a small step)."""
+        key = (
+            self.radius, self.clearance, self._margin_rel, self.v_max, self.dt, self.w,
+            self._tau_r, self._tau_o, self._dist, self._kmax, self.domain is not None,
+        )  # fmt: skip
+        if key != getattr(self, "_settings_key", None):
+            self._settings = step_settings(
                 radius=self.radius,
                 clearance=self.clearance,
                 pad_margins=_PAD_MARGINS,
@@ -422,8 +414,8 @@ class HRVONavigator:
                 max_sweeps=MAX_SWEEPS,
                 has_domain=self.domain is not None,
             )
-            object.__setattr__(self, "_settings", settings)
-        return settings
+            self._settings_key = key
+        return self._settings
 
     def step_reference(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
         """:meth:`step` by separate stages: ``cKDTree`` neighbour search, HRVO choice,
