@@ -52,7 +52,6 @@ from numba.core.registry import CPUDispatcher as Dispatcher
 
 __all__ = [
     "COMPILE_SECONDS",
-    "step_settings",
     "compile_kernel",
     "compile_kernels",
     "compile_notice",
@@ -1818,88 +1817,21 @@ def _clip(x, y, vmax):
     return x, y
 
 
-# The scalars of one step, navigate_step's ``settings``: one float64 array (the integers and
-# the flag exact as floats), its rows named here and filled by name (:func:`step_settings`).
-(
-    _SET_RADIUS,  # the robots' radius r
-    _SET_CLEARANCE,  # their clearance c (HRVO's combined radius is 2 r + 2 c)
-    _SET_PAD_MARGINS,  # the pad added to every combined radius, in safety margins
-    _SET_MARGIN_REL,  # the safety margin relative to the coordinates' scale
-    _SET_V_MAX,  # the speed limit
-    _SET_DT,  # the time step
-    _SET_W,  # the fallback's weight of 1 / tc
-    _SET_TAU_R,  # the robots' time horizon (inf: none)
-    _SET_TAU_O,  # the obstacles' time horizon (inf: none)
-    _SET_DIST,  # the neighbour distance (inf: unlimited)
-    _SET_KMAX,  # the neighbour limit (< 0: unlimited)
-    _SET_SWEEPS,  # the safety projection's sweeps before it stops robots
-    _SET_HAS_DOMAIN,  # 1: the domain's walls count, 0: unbounded
-) = range(13)
-_NSET = 13
-
-
-def step_settings(
-    *,
-    radius: float,
-    clearance: float,
-    pad_margins: float,
-    margin_rel: float,
-    v_max: float,
-    dt: float,
-    w: float,
-    tau_r: float,
-    tau_o: float,
-    neighbor_distance: float,
-    max_neighbors: int,
-    max_sweeps: int,
-    has_domain: bool,
-) -> np.ndarray:
-    """:func:`navigate_step`'s ``settings``, by name (see ``_SET_RADIUS`` ...)."""
-    out = np.empty(_NSET)
-    out[_SET_RADIUS], out[_SET_CLEARANCE] = radius, clearance
-    out[_SET_PAD_MARGINS], out[_SET_MARGIN_REL] = pad_margins, margin_rel
-    out[_SET_V_MAX], out[_SET_DT], out[_SET_W] = v_max, dt, w
-    out[_SET_TAU_R], out[_SET_TAU_O] = tau_r, tau_o
-    out[_SET_DIST], out[_SET_KMAX], out[_SET_SWEEPS] = neighbor_distance, max_neighbors, max_sweeps
-    out[_SET_HAS_DOMAIN] = 1.0 if has_domain else 0.0
-    return out
-
-
-# The tuples navigate_step and _select_stripe take: the scene (obstacle circles (m, 3), obstacle
-# segments (ms, 4), the domain (4,), the fallback's samples (ns, 2)), the neighbour grid
-# (x0, y0, cell side, nx, ny, start, order, the points in cell order), the neighbour search's
-# scratch (nb_j, buf_d2, buf_j) and the choice's (region_buffers).
-_SCENE = types.Tuple((_F2R, _F2R, _F1R, _F2R))
-_GRID = types.Tuple((_F8, _F8, _F8, _I8, _I8, _I1, _I1, _F2))
-_SEARCH = types.Tuple((_I1, _F1, _I1))
-_CHOICE = types.Tuple((_F2, _F2, _F2, _I2))
-
-
 @_kernel(
-    _I8, _I8, _F2R, _F2R, _F2R, _SCENE, _F1R, _F8, _I8, _GRID, _SEARCH, _CHOICE, _F2, _B1A,
+    _I8, _I8, _F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 6, _F2R, _F8, _F8, _F8, _I8,
+    _F8, _F8, _F8, _I8, _I8, _I1R, _I1R, _F2R, _F2, _B1A, _I1, _F1, _I1, _F2, _F2, _F2, _I2,
     error_model="numpy",
 )  # fmt: skip
 def _select_stripe(
-    first, stride, p, v, pref, scene, settings, pad, kmax, grid, search, choice, out, fell
-):
+    first, stride, p, v, pref, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r,
+    tau_o, dist, kmax, x0, y0, cs, nx, ny, start, order, sxy, out, fell, nb_j, buf_d2, buf_j,
+    reg, samp, work, iwork,
+):  # fmt: skip
     """HRVO velocities (clipped, finite) of robots ``first, first + stride, ...`` into ``out``,
     fallback flags into ``fell``; ``v`` and ``pref`` ``(n, 2)`` are clipped to ``vmax``.
-    ``pad`` and ``kmax`` are those of the step (:func:`navigate_step`); the buffers of
-    ``search`` (length ``n``) and ``choice`` are allocated by the caller, so that this loop
-    runs without reference counting."""
-    obs, seg, dom, samples = scene
-    x0, y0, cs, nx, ny, start, order, sxy = grid
-    nb_j, buf_d2, buf_j = search
-    reg, samp, work, iwork = choice
-    r = settings[_SET_RADIUS]
-    c = settings[_SET_CLEARANCE]
-    vmax = settings[_SET_V_MAX]
-    dt = settings[_SET_DT]
-    w = settings[_SET_W]
-    tau_r = settings[_SET_TAU_R]
-    tau_o = settings[_SET_TAU_O]
-    dist = settings[_SET_DIST]
-    has_dom = settings[_SET_HAS_DOMAIN] != 0.0
+    ``nb_j``, ``buf_d2``, ``buf_j`` (length ``n``) are the neighbour search's scratch, ``reg``,
+    ``samp``, ``work``, ``iwork`` the choice's (:func:`region_buffers`): allocated by the caller,
+    so that this loop runs without reference counting."""
     n = p.shape[0]
     for i in range(first, n, stride):
         nn = 0
@@ -1919,25 +1851,42 @@ def _select_stripe(
         out[i, 0], out[i, 1] = _clip(bx, by, vmax)
 
 
-@_kernel(_F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _F2R, _F1R, _F2, error_model="numpy", allocates=True)
-def navigate_step(p, v_in, pref, obs, seg, dom, samples, settings, out):
+@_kernel(
+    _F2R, _F2R, _F2R, _F2R, _F2R, _F1R, _B1, *(_F8,) * 7, _F2R, _F8, _F8, _F8, _I8, _I8, _F2,
+    error_model="numpy", allocates=True,
+)  # fmt: skip
+def navigate_step(
+    p,
+    v_in,
+    pref,
+    obs,
+    seg,
+    dom,
+    has_dom,
+    r,
+    c,
+    pad_margins,
+    margin_rel,
+    vmax,
+    dt,
+    w,
+    samples,
+    tau_r,
+    tau_o,
+    dist,
+    kmax,
+    max_sweeps,
+    out,
+):
     """Safe velocities of all robots written to ``out`` ``(n, 2)``; returns the number of
     robots that used the fallback, or ``-1 - q`` (nothing written) when input ``q`` (0: ``p``,
     1: ``v_in``, 2: ``pref``) holds a non-finite value.
 
-    The scene: the obstacle circles ``obs`` ``(m, 3)``, the obstacle segments ``seg``
-    ``(ms, 4)`` (``x0, y0, x1, y1``), the domain ``dom`` ``(4,)`` and the fallback's samples
-    ``(ns, 2)``; ``settings``: the step's scalars (:func:`step_settings`). The arrays come one
-    by one, not as a tuple: numba types a tuple argument in Python at every call (several
-    microseconds, as much as a whole step of 8 robots), an array in C.
+    ``obs`` are the obstacle circles ``(m, 3)``, ``seg`` the obstacle segments ``(ms, 4)``
+    (``x0, y0, x1, y1``). ``dist`` is the neighbour distance (``inf``: unlimited), ``kmax`` the
+    neighbour limit (``< 0``: unlimited). ``margin_rel`` and ``max_sweeps`` are the safety
+    projection's.
     """
-    scene = (obs, seg, dom, samples)
-    r = settings[_SET_RADIUS]
-    vmax = settings[_SET_V_MAX]
-    dt = settings[_SET_DT]
-    dist = settings[_SET_DIST]
-    kmax = int(settings[_SET_KMAX])
-    has_dom = settings[_SET_HAS_DOMAIN] != 0.0
     n = p.shape[0]
     for which, arr in enumerate((p, v_in, pref)):
         for i in range(n):
@@ -1952,8 +1901,8 @@ def navigate_step(p, v_in, pref, obs, seg, dom, samples, settings, out):
     if has_dom:
         for k in range(4):
             scale = max(scale, abs(dom[k]))
-    margin = settings[_SET_MARGIN_REL] * scale
-    pad = settings[_SET_PAD_MARGINS] * margin
+    margin = margin_rel * scale
+    pad = pad_margins * margin
     v = np.empty((n, 2))
     pref_c = np.empty((n, 2))  # clipped here, as the reference stages get them
     for i in range(n):
@@ -1976,11 +1925,11 @@ def navigate_step(p, v_in, pref, obs, seg, dom, samples, settings, out):
     buf_d2 = np.empty(max(n, 1))
     buf_j = np.empty(max(n, 1), np.int64)
     cap = min(width, n - 1) + obs.shape[0] + 4 + seg.shape[0]
-    choice = region_buffers(cap, samples, vmax, seg.shape[0] > 0)
-    grid = (gx0, gy0, gcs, gnx, gny, gstart, gorder, sxy)
+    reg, samp, work, iwork = region_buffers(cap, samples, vmax, seg.shape[0] > 0)
     _select_stripe(
-        0, 1, p, v, pref_c, scene, settings, pad, kmax, grid, (nb_j, buf_d2, buf_j), choice, out,
-        fell,
+        0, 1, p, v, pref_c, obs, seg, dom, has_dom, r, c, pad, vmax, dt, w, samples, tau_r, tau_o,
+        dist, kmax, gx0, gy0, gcs, gnx, gny, gstart, gorder, sxy, out, fell, nb_j, buf_d2, buf_j,
+        reg, samp, work, iwork,
     )  # fmt: skip
     fallbacks = 0
     for i in range(n):
@@ -1999,7 +1948,7 @@ def navigate_step(p, v_in, pref, obs, seg, dom, samples, settings, out):
         reach = 2.0 * r + margin + 2.0 * math.sqrt(step2) * (1.0 + 1e-9) + margin
         pi, pj = pairs_within(p, reach, x0, y0, cs, nx, ny, start, order)
         if pi.shape[0]:
-            scale_pairs(p, disp, alpha, pi, pj, 2.0 * r + margin, int(settings[_SET_SWEEPS]))
+            scale_pairs(p, disp, alpha, pi, pj, 2.0 * r + margin, max_sweeps)
     for i in range(n):
         out[i, 0] *= alpha[i]
         out[i, 1] *= alpha[i]

@@ -58,7 +58,6 @@ from ._kernels import (
     hrvo_apex,
     hrvo_select,
     navigate_step,
-    step_settings,
 )
 from .safety import (
     MARGIN_REL,
@@ -382,40 +381,32 @@ class HRVONavigator:
         out = np.empty_like(p)
         compile_kernel(navigate_step)
         fallbacks = navigate_step(
-            p, v, pref, self.obstacles, self.segments, self._dom_arr, self._samples,
-            self._step_settings(), out,
-        )  # fmt: skip
+            p,
+            v,
+            pref,
+            self.obstacles,
+            self.segments,
+            self._dom_arr,
+            self.domain is not None,
+            self.radius,
+            self.clearance,
+            _PAD_MARGINS,
+            self._margin_rel,
+            self.v_max,
+            self.dt,
+            self.w,
+            self._samples,
+            self._tau_r,
+            self._tau_o,
+            self._dist,
+            self._kmax,
+            MAX_SWEEPS,
+            out,
+        )
         if fallbacks < 0:  # the kernel checks the values: -1 - index of the non-finite input
             raise ConfigError(f"{_INPUT_NAMES[-1 - fallbacks]}: values must be finite")
         self.fallback_count_ = fallbacks
         return out
-
-    def _step_settings(self) -> np.ndarray:
-        """The scalars of :meth:`step` as :func:`~swarmcov.navigation._kernels.navigate_step`
-        takes them, made again only when one of them has changed (making them costs more than
-        a small step)."""
-        key = (
-            self.radius, self.clearance, self._margin_rel, self.v_max, self.dt, self.w,
-            self._tau_r, self._tau_o, self._dist, self._kmax, self.domain is not None,
-        )  # fmt: skip
-        if key != getattr(self, "_settings_key", None):
-            self._settings = step_settings(
-                radius=self.radius,
-                clearance=self.clearance,
-                pad_margins=_PAD_MARGINS,
-                margin_rel=self._margin_rel,
-                v_max=self.v_max,
-                dt=self.dt,
-                w=self.w,
-                tau_r=self._tau_r,
-                tau_o=self._tau_o,
-                neighbor_distance=self._dist,
-                max_neighbors=self._kmax,
-                max_sweeps=MAX_SWEEPS,
-                has_domain=self.domain is not None,
-            )
-            self._settings_key = key
-        return self._settings
 
     def step_reference(self, positions: Any, velocities: Any, preferred: Any) -> np.ndarray:
         """:meth:`step` by separate stages: ``cKDTree`` neighbour search, HRVO choice,
