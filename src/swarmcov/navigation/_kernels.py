@@ -1,15 +1,8 @@
 """Numba kernels of the HRVO navigator: cone construction, velocity choice, safety scaling,
 uniform-grid neighbour search and the whole step in one call (:func:`navigate_step`).
 
-All kernels live in this one file, not in a package, because numba's on-disk cache forces it:
-a cached kernel is keyed on the file that defines it (its path, size and modification time),
-not on the files of the kernels it calls and compiles into itself, so after a change to a
-callee in another file its callers would be loaded stale, with the old callee inside. The file
-is laid out in named parts instead: the buffers' rows (:data:`_APEX_X` ..., the lines
-:data:`_LINE_DIR_X` ... as RVO2's ``Line``, the candidates :data:`_CAND_X` ...), the regions
-(:func:`build_regions`), the candidates (:func:`_emit` writes each one), the choice
-(:func:`choose_velocity`: :func:`_test_rows`, the stages, :func:`_blocked`, :func:`_fallback`),
-the neighbour grid, the safety projection and the whole step (:func:`navigate_step`).
+All kernels live in this one file: numba's on-disk cache is invalidated by changes to the file
+of the cached function only, so a kernel calling kernels of another file could be loaded stale.
 
 Regions are the columns of one per-robot buffer (one row per quantity, so that loops over the
 regions read contiguous memory and vectorise; one array also keeps the cost of passing buffers
@@ -48,7 +41,6 @@ from typing import Any
 
 import numpy as np
 from numba import njit, types
-from numba.core.registry import CPUDispatcher as Dispatcher
 
 __all__ = [
     "COMPILE_SECONDS",
@@ -131,22 +123,8 @@ def kernel_cached(kernel: Any, signature: tuple[Any, ...] | None = None) -> bool
 
 
 def _callees(kernel: Any) -> list[Any]:
-    """The kernels ``kernel`` calls, directly or through the inlined helpers it calls (those are
-    compiled into their callers, never on their own), in the order they are named."""
-    found: list[Any] = []
-    todo = [kernel.py_func]
-    seen = {kernel}
-    while todo:
-        for name in todo.pop(0).__code__.co_names:
-            g = globals().get(name)
-            if not isinstance(g, Dispatcher) or g in seen:
-                continue
-            seen.add(g)
-            if g in _SIGNATURES:
-                found.append(g)
-            elif g.targetoptions.get("inline") == "always":
-                todo.append(g.py_func)
-    return found
+    names = kernel.py_func.__code__.co_names
+    return [g for g in (globals().get(n) for n in names) if g in _SIGNATURES]
 
 
 def compile_kernel(kernel: Any) -> None:
@@ -196,53 +174,30 @@ _PAD = 8
 _FALLBACK_FIRST = 4
 # Vector lanes of the intersection rows (4 doubles in 256 bits).
 _LANES = 4
-# Rows of the region buffer, one column per region: a velocity obstacle's apex and sides (the
-# two rays of RVO2's ``Line``s: ``point`` and ``direction``), what its collision test needs,
-# and its kind. Rows hold one quantity for every region, so that loops over the regions read
-# contiguous memory and vectorise.
-_APEX_X, _APEX_Y = 0, 1  # the apex ``a``
-_RIGHT_X, _RIGHT_Y = 2, 3  # the right side ``s1``, a unit direction from the apex
-_LEFT_X, _LEFT_Y = 4, 5  # the left side ``s2``
-_CENTRE_X, _CENTRE_Y = 6, 7  # the disc's centre (a wall's normal, a segment's first end)
-_RADIUS = 8  # the disc's radius (a wall's gap)
-_HORIZON = 9  # the time horizon (inf: none)
-_KIND = 10  # CONE, DISC, WALL or SEG
-_END_X, _END_Y = 11, 12  # a segment's second end (the centre again for the other kinds)
-_NORMAL_X, _NORMAL_Y = 13, 14  # the unit normal of a segment's line toward the robot (or 0)
-_FACE_GAP = 15  # the distance of a segment capsule's near face (or 0)
+# Rows of the region buffer (one column per region): apex, right side, left side, centre
+# (or wall normal, or a segment's first end), radius (or wall gap), time horizon, kind; a
+# segment's second end (the centre again for the other kinds), the unit normal of its line
+# toward the robot and the distance of its capsule's near face (zero for the other kinds).
+_AX, _AY, _S1X, _S1Y, _S2X, _S2Y, _UX, _UY, _RAD, _HOR, _KIND, _BX, _BY, _NX, _NY, _HF = range(16)
 _NREG = 16
-# Rows after _NREG: compact copies of the truncated cones' rows _APEX_X .. _HORIZON (row
-# _TRUNC + r holds row r; columns 0 .. nt - 1, padded to whole vector lanes with empty
-# regions), tested apart from the plain ones; _T_REGION: their index.
+# Rows after _NREG: compact copies of the truncated cones' rows _AX .. _HOR (row _TRUNC + r
+# holds row r; columns 0 .. nt - 1, padded to whole vector lanes with empty regions), tested
+# apart from the plain ones; _TJ: their index.
 _TRUNC = _NREG
-_T_APEX_X, _T_APEX_Y = _TRUNC + _APEX_X, _TRUNC + _APEX_Y
-_T_RIGHT_X, _T_RIGHT_Y = _TRUNC + _RIGHT_X, _TRUNC + _RIGHT_Y
-_T_LEFT_X, _T_LEFT_Y = _TRUNC + _LEFT_X, _TRUNC + _LEFT_Y
-_T_CENTRE_X, _T_CENTRE_Y = _TRUNC + _CENTRE_X, _TRUNC + _CENTRE_Y
-_T_RADIUS, _T_HORIZON = _TRUNC + _RADIUS, _TRUNC + _HORIZON
-_T_REGION = _T_HORIZON + 1
-# Then, when some regions are truncated or segments, a copy of rows _APEX_X .. _LEFT_Y (from
-# row _PLAIN on) where only the plain regions (no horizon, no segment) keep their sides and
-# the others are empty: their plain test is that of the regions without a horizon.
-_PLAIN = _T_REGION + 1
-_NREG_ALL = _PLAIN + _LEFT_Y + 1
-# Rows of the float scratch buffer of the choice, one column per line or candidate:
-_LINE_DIR_X, _LINE_DIR_Y = 0, 1  # a kept side, as RVO2's Line: its direction,
-_LINE_POINT_X, _LINE_POINT_Y = 2, 3  # its point (the apex)
-_LINE_BOUND = 4  # and a lower bound of its squared distance to v_des
-_CAND_X, _CAND_Y = 5, 6  # a candidate velocity
-_CAND_D2 = 7  # its squared distance to v_des
-_MEET_X, _MEET_Y = 8, 9  # one row of intersections of the kept sides
-_MEET_D2 = 10  # their squared distances to v_des (inf: not a candidate)
+_TAX, _TAY, _TS1X, _TS1Y, _TS2X, _TS2Y, _TUX, _TUY, _TRAD, _THOR = range(_TRUNC, _TRUNC + _HOR + 1)
+_TJ = _THOR + 1
+# Then, when some regions are truncated or segments, a copy of rows _AX .. _S2Y (from row
+# _PLAIN on) where only the plain regions (no horizon, no segment) keep their sides and the
+# others are empty: their plain test is that of the regions without a horizon.
+_PLAIN = _TJ + 1
+_NREG_ALL = _PLAIN + _S2Y + 1
+# Rows of the float scratch buffer of the choice: kept sides (direction, apex, distance bound),
+# candidates (point, squared distance to v_des) and one row of pair intersections; of the
+# integer one: kept sides' cones, candidates' regions.
+_LX, _LY, _LAX, _LAY, _LB, _CX, _CY, _CD, _PX, _PY, _PD = range(11)
 _NWORK = 11
-# and of the integer one: the region of a kept side, the regions a candidate lies on (-1: none)
-_LINE_REGION, _CAND_ON1, _CAND_ON2 = 0, 1, 2
+_LC, _CE, _CF = range(3)
 _NIWORK = 3
-# Rows of the float scratch buffer in the fallback (those of the lines, reused), and of its
-# samples' buffer: the samples' velocity and inverse collision time (rows _SX, _SY, _SINV:
-# :func:`_inverse_collision_times` writes row + 2), one sample with every region (rows
-# _PROBE .. _PROBE + 2) and the samples' distances to v_des.
-_SX, _SY, _SINV, _PROBE, _SDIST = 0, 1, 2, 3, 6
 # Fast-math flags for the HRVO choice (not for the safety kernels, which stay strict IEEE);
 # no "nnan"/"ninf": infinities mark "no collision" and "nothing found yet".
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -292,14 +247,14 @@ def hrvo_apex(vax, vay, vbx, vby, ux, uy, s1x, s1y, s2x, s2y, sin2):
 
 @njit(cache=_CACHE, error_model="numpy", inline="always")
 def _put_empty(reg, base, j):
-    """Column ``j`` of rows ``base + _APEX_X .. base + _LEFT_Y``: apex 0 and equal sides, so that no
+    """Column ``j`` of rows ``base + _AX .. base + _S2Y``: apex 0 and equal sides, so that no
     point is strictly inside."""
-    reg[base + _APEX_X, j] = 0.0
-    reg[base + _APEX_Y, j] = 0.0
-    reg[base + _RIGHT_X, j] = 1.0
-    reg[base + _RIGHT_Y, j] = 0.0
-    reg[base + _LEFT_X, j] = 1.0
-    reg[base + _LEFT_Y, j] = 0.0
+    reg[base + _AX, j] = 0.0
+    reg[base + _AY, j] = 0.0
+    reg[base + _S1X, j] = 1.0
+    reg[base + _S1Y, j] = 0.0
+    reg[base + _S2X, j] = 1.0
+    reg[base + _S2Y, j] = 0.0
 
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
@@ -330,17 +285,17 @@ def _inverse_times_over(buf, row, nq, j0, j1, reg):
     Inverse times need no division per velocity, and the loops vectorise.
     """
     for j in range(j0, j1):
-        ux = reg[_CENTRE_X, j]
-        uy = reg[_CENTRE_Y, j]
-        rj = reg[_RADIUS, j]
+        ux = reg[_UX, j]
+        uy = reg[_UY, j]
+        rj = reg[_RAD, j]
         if reg[_KIND, j] == WALL:
             inv_gap = 1.0 / rj if rj > 0.0 else np.inf
             for q in range(nq):
                 vn = buf[row, q] * ux + buf[row + 1, q] * uy
                 buf[row + 2, q] = max(buf[row + 2, q], vn * inv_gap if vn > 0.0 else 0.0)
             continue
-        ax = reg[_APEX_X, j]
-        ay = reg[_APEX_Y, j]
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
         cc = ux * ux + uy * uy - rj * rj
         inv_cc = 1.0 / cc if cc > 0.0 else np.inf
         cc = max(cc, 0.0)
@@ -360,17 +315,17 @@ def _inverse_times_over(buf, row, nq, j0, j1, reg):
 def _capsule_inverse_times(buf, row, nq, j, reg):
     """The inverse collision times of :func:`_inverse_collision_times` raised to those of the
     second end disc and the near face of segment region ``j`` (apex 0)."""
-    ux = reg[_CENTRE_X, j]
-    uy = reg[_CENTRE_Y, j]
-    bx = reg[_END_X, j]
-    by = reg[_END_Y, j]
-    rj = reg[_RADIUS, j]
+    ux = reg[_UX, j]
+    uy = reg[_UY, j]
+    bx = reg[_BX, j]
+    by = reg[_BY, j]
+    rj = reg[_RAD, j]
     cc = bx * bx + by * by - rj * rj
     inv_cc = 1.0 / cc if cc > 0.0 else np.inf
     cc = max(cc, 0.0)
-    nx = reg[_NORMAL_X, j]
-    ny = reg[_NORMAL_Y, j]
-    hf = reg[_FACE_GAP, j]
+    nx = reg[_NX, j]
+    ny = reg[_NY, j]
+    hf = reg[_HF, j]
     inv_hf = 1.0 / hf if hf > 0.0 else 0.0
     gx = bx - ux
     gy = by - uy
@@ -392,22 +347,22 @@ def _capsule_inverse_times(buf, row, nq, j, reg):
 
 @njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
 def _put_region(reg, k, ax, ay, s1x, s1y, s2x, s2y, ux, uy, rad, hor, kind):
-    reg[_APEX_X, k] = ax
-    reg[_APEX_Y, k] = ay
-    reg[_RIGHT_X, k] = s1x
-    reg[_RIGHT_Y, k] = s1y
-    reg[_LEFT_X, k] = s2x
-    reg[_LEFT_Y, k] = s2y
-    reg[_CENTRE_X, k] = ux
-    reg[_CENTRE_Y, k] = uy
-    reg[_RADIUS, k] = rad
-    reg[_HORIZON, k] = hor
+    reg[_AX, k] = ax
+    reg[_AY, k] = ay
+    reg[_S1X, k] = s1x
+    reg[_S1Y, k] = s1y
+    reg[_S2X, k] = s2x
+    reg[_S2Y, k] = s2y
+    reg[_UX, k] = ux
+    reg[_UY, k] = uy
+    reg[_RAD, k] = rad
+    reg[_HOR, k] = hor
     reg[_KIND, k] = kind
-    reg[_END_X, k] = ux
-    reg[_END_Y, k] = uy
-    reg[_NORMAL_X, k] = 0.0
-    reg[_NORMAL_Y, k] = 0.0
-    reg[_FACE_GAP, k] = 0.0
+    reg[_BX, k] = ux
+    reg[_BY, k] = uy
+    reg[_NX, k] = 0.0
+    reg[_NY, k] = 0.0
+    reg[_HF, k] = 0.0
 
 
 @_kernel(_F8, _F8, _F2R, _F8, _F8, _F8, _F8, _F2, _I8, error_model="numpy", fastmath=_FAST)
@@ -456,8 +411,8 @@ def _segment_regions(pix, piy, seg, r, r_s, reach, tau_o, reg, k):
             a2x = b2x
             a2y = b2y
         _put_region(reg, k, 0.0, 0.0, a1x, a1y, a2x, a2y, ax, ay, r_s, tau_o, SEG)
-        reg[_END_X, k] = bx
-        reg[_END_Y, k] = by
+        reg[_BX, k] = bx
+        reg[_BY, k] = by
         if gg > 0.0:
             ln = math.sqrt(gg)
             nx = gy / ln
@@ -467,9 +422,9 @@ def _segment_regions(pix, piy, seg, r, r_s, reach, tau_o, reg, k):
                 ny = -ny
             hf = -(nx * ax + ny * ay) - r_s
             if hf > 0.0:  # the face is seen first (else only an end disc is)
-                reg[_NORMAL_X, k] = nx
-                reg[_NORMAL_Y, k] = ny
-                reg[_FACE_GAP, k] = hf
+                reg[_NX, k] = nx
+                reg[_NY, k] = ny
+                reg[_HF, k] = hf
         k += 1
     return k
 
@@ -482,16 +437,15 @@ def build_regions(
     i, p, v, pref, nbr, nn, obs, seg, dom, has_dom, r, c, pad, vmax, dt, tau_r, tau_o, reg
 ):  # fmt: skip
     """Regions of robot ``i`` (neighbours ``nbr[:nn]``, obstacle circles, domain walls,
-    obstacle segments ``seg`` ``(ms, 4)``) written into the columns of ``reg`` (rows
-    ``_APEX_X`` ... ``_FACE_GAP``), padded with empty regions to a multiple of ``_PAD`` columns;
-    returns their number ``k``. A segment farther than ``vmax * tau_o`` plus the combined
-    radius cannot be reached within the horizon and gives no region. With a finite ``tau_o`` a
-    neighbour at rest (speed at most ``_STILL * vmax``: it waits, it will not share the
-    avoidance) is an obstacle: its VO with apex at its velocity, cut by ``tau_o``, instead of
-    the reciprocal HRVO; else a goal lying in front of a waiting robot could not be reached.
-    Likewise a domain wall then lets the robot into its clearance band as far as its preferred
-    velocity ``pref[i]`` (clipped to ``vmax``) takes it in a step, never closer than ``r`` (the
-    planner's goals may lie there)."""
+    obstacle segments ``seg`` ``(ms, 4)``) written into the columns of ``reg`` (rows ``_AX`` ...
+    ``_HF``), padded with empty regions to a multiple of ``_PAD`` columns; returns their number
+    ``k``. A segment farther than ``vmax * tau_o`` plus the combined radius cannot be reached
+    within the horizon and gives no region. With a finite ``tau_o`` a neighbour at rest (speed
+    at most ``_STILL * vmax``: it waits, it will not share the avoidance) is an obstacle: its
+    VO with apex at its velocity, cut by ``tau_o``, instead of the reciprocal HRVO; else a goal
+    lying in front of a waiting robot could not be reached. Likewise a domain wall then lets
+    the robot into its clearance band as far as its preferred velocity ``pref[i]`` (clipped to
+    ``vmax``) takes it in a step, never closer than ``r`` (the planner's goals may lie there)."""
     m = obs.shape[0]
     r_rr = 2.0 * r + 2.0 * c + pad
     still2 = (_STILL * vmax) ** 2
@@ -575,81 +529,71 @@ def build_regions(
     return k
 
 
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
-def _put_candidate(work, iwork, m, px, py, d2, e, f):
-    """Candidate ``m``: the velocity ``(px, py)``, ``d2`` its squared distance to ``v_des`` and
-    ``e``, ``f`` the regions it lies on (-1: none), which its test skips. The caller counts it
-    (``m += kept``) or not: written always, so that the loops have no branch."""
-    work[_CAND_X, m] = px
-    work[_CAND_Y, m] = py
-    work[_CAND_D2, m] = d2
-    iwork[_CAND_ON1, m] = e
-    iwork[_CAND_ON2, m] = f
-
-
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
-def _emit(work, iwork, m, px, py, vdx, vdy, e, f):
-    """:func:`_put_candidate` with the squared distance of ``(px, py)`` to ``v_des``."""
-    _put_candidate(work, iwork, m, px, py, (px - vdx) ** 2 + (py - vdy) ** 2, e, f)
-
-
 @_kernel(_F8, _F8, _I8, _F2R, _F8, _F8, _F2, _I2, error_model="numpy", fastmath=_FAST)
 def _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork):
     """Candidates of eq. 18-19 that involve one region, in the order they are tried: the
     projections of ``v_des`` on every side, on every truncated cone's cap, and the sides'
-    intersections with the speed circle. Written by :func:`_emit` (rows ``_CAND_X``,
-    ``_CAND_Y``, ``_CAND_D2`` of ``work``, ``_CAND_ON1`` and ``_CAND_ON2`` of ``iwork``: both the
-    region it lies on, -1: none); returns their number."""
+    intersections with the speed circle. Written to ``work[_CX]``, ``work[_CY]`` (the point),
+    ``work[_CD]`` (its squared distance to ``v_des``), ``iwork[_CE]`` and ``iwork[_CF]`` (both
+    the region it lies on, -1: none); returns their number."""
     m = 0
     # projections of v_des on each side
     for j in range(k):
-        ax = reg[_APEX_X, j]
-        ay = reg[_APEX_Y, j]
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
         qx = vdx - ax
         qy = vdy - ay
         for side in range(2):
             if side == 0:
-                sx = reg[_RIGHT_X, j]
-                sy = reg[_RIGHT_Y, j]
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
                 dot = qx * sx + qy * sy
                 inner = _det(sx, sy, qx, qy) > 0.0
             else:
-                sx = reg[_LEFT_X, j]
-                sy = reg[_LEFT_Y, j]
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
                 dot = qx * sx + qy * sy
                 inner = _det(sx, sy, qx, qy) < 0.0
             px = ax + dot * sx
             py = ay + dot * sy
-            _emit(work, iwork, m, px, py, vdx, vdy, j, j)
+            work[_CX, m] = px
+            work[_CY, m] = py
+            work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+            iwork[_CE, m] = j
+            iwork[_CF, m] = j
             m += (dot > 0.0) & inner & (px * px + py * py <= vmax2)
     # truncated cones: projection of v_des on the cap circle D(a + u / tau, R / tau)
     for j in range(k):
-        hj = reg[_HORIZON, j]
+        hj = reg[_HOR, j]
         if hj == np.inf:
             continue
-        qx = reg[_APEX_X, j] + reg[_CENTRE_X, j] / hj
-        qy = reg[_APEX_Y, j] + reg[_CENTRE_Y, j] / hj
+        qx = reg[_AX, j] + reg[_UX, j] / hj
+        qy = reg[_AY, j] + reg[_UY, j] / hj
         lx0 = vdx - qx
         ly0 = vdy - qy
         ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
         if ln == 0.0:
             continue
-        rho = reg[_RADIUS, j] / hj
+        rho = reg[_RAD, j] / hj
         px = qx + rho * lx0 / ln
         py = qy + rho * ly0 / ln
-        _emit(work, iwork, m, px, py, vdx, vdy, -1, -1)
+        work[_CX, m] = px
+        work[_CY, m] = py
+        work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+        iwork[_CE, m] = -1
+        iwork[_CF, m] = -1
         m += px * px + py * py <= vmax2
     # sides against the speed circle
     for j in range(k):
-        ax = reg[_APEX_X, j]
-        ay = reg[_APEX_Y, j]
+        ax = reg[_AX, j]
+        ay = reg[_AY, j]
         for side in range(2):
             if side == 0:
-                sx = reg[_RIGHT_X, j]
-                sy = reg[_RIGHT_Y, j]
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
             else:
-                sx = reg[_LEFT_X, j]
-                sy = reg[_LEFT_Y, j]
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
             dsc = vmax * vmax - _det(ax, ay, sx, sy) ** 2
             if dsc <= 0.0:
                 continue
@@ -659,30 +603,42 @@ def _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork):
                 t = base + root if sign == 0 else base - root
                 px = ax + t * sx
                 py = ay + t * sy
-                _emit(work, iwork, m, px, py, vdx, vdy, j, j)
+                work[_CX, m] = px
+                work[_CY, m] = py
+                work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+                iwork[_CE, m] = j
+                iwork[_CF, m] = j
                 m += t >= 0.0
     # truncated segments: the cap's second end circle and its near face
     for j in range(k):
-        hj = reg[_HORIZON, j]
+        hj = reg[_HOR, j]
         if reg[_KIND, j] != SEG or hj == np.inf:
             continue
-        qx = reg[_END_X, j] / hj
-        qy = reg[_END_Y, j] / hj
+        qx = reg[_BX, j] / hj
+        qy = reg[_BY, j] / hj
         lx0 = vdx - qx
         ly0 = vdy - qy
         ln = math.sqrt(lx0 * lx0 + ly0 * ly0)
         if ln > 0.0:
-            rho = reg[_RADIUS, j] / hj
+            rho = reg[_RAD, j] / hj
             px = qx + rho * lx0 / ln
             py = qy + rho * ly0 / ln
-            _emit(work, iwork, m, px, py, vdx, vdy, -1, -1)
+            work[_CX, m] = px
+            work[_CY, m] = py
+            work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+            iwork[_CE, m] = -1
+            iwork[_CF, m] = -1
             m += px * px + py * py <= vmax2
         fx, fy, ex, ey, fl = _face(reg, j)
         if fl > 0.0:
             t = min(max((vdx - fx) * ex + (vdy - fy) * ey, 0.0), fl)
             px = fx + t * ex
             py = fy + t * ey
-            _emit(work, iwork, m, px, py, vdx, vdy, -1, -1)
+            work[_CX, m] = px
+            work[_CY, m] = py
+            work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+            iwork[_CE, m] = -1
+            iwork[_CF, m] = -1
             m += px * px + py * py <= vmax2
             dsc = vmax * vmax - _det(fx, fy, ex, ey) ** 2
             if dsc > 0.0:
@@ -692,7 +648,11 @@ def _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork):
                     t = base + root if sign == 0 else base - root
                     px = fx + t * ex
                     py = fy + t * ey
-                    _emit(work, iwork, m, px, py, vdx, vdy, -1, -1)
+                    work[_CX, m] = px
+                    work[_CY, m] = py
+                    work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+                    iwork[_CE, m] = -1
+                    iwork[_CF, m] = -1
                     m += (t >= 0.0) & (t <= fl)
     return m
 
@@ -701,18 +661,18 @@ def _single_candidates(vdx, vdy, k, reg, vmax, vmax2, work, iwork):
 def _face(reg, j):
     """The near face of truncated segment region ``j`` in velocity space: start point,
     unit direction and length ``(fx, fy, ex, ey, length)``; length 0 when there is none."""
-    nx = reg[_NORMAL_X, j]
-    ny = reg[_NORMAL_Y, j]
-    hj = reg[_HORIZON, j]
+    nx = reg[_NX, j]
+    ny = reg[_NY, j]
+    hj = reg[_HOR, j]
     if (nx == 0.0 and ny == 0.0) or hj == np.inf:
         return 0.0, 0.0, 1.0, 0.0, 0.0
-    rad = reg[_RADIUS, j]
-    gx = reg[_END_X, j] - reg[_CENTRE_X, j]
-    gy = reg[_END_Y, j] - reg[_CENTRE_Y, j]
+    rad = reg[_RAD, j]
+    gx = reg[_BX, j] - reg[_UX, j]
+    gy = reg[_BY, j] - reg[_UY, j]
     ln = math.sqrt(gx * gx + gy * gy)
     return (
-        (reg[_CENTRE_X, j] + rad * nx) / hj,
-        (reg[_CENTRE_Y, j] + rad * ny) / hj,
+        (reg[_UX, j] + rad * nx) / hj,
+        (reg[_UY, j] + rad * ny) / hj,
         gx / ln,
         gy / ln,
         ln / hj,
@@ -722,8 +682,8 @@ def _face(reg, j):
 @_kernel(_F8, _F8, _I8, _F2R, _F8, _F8, _F2, _I2, error_model="numpy", fastmath=_FAST)
 def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
     """Sides that can hold an intersection nearer to ``v_des`` than ``best``, in their order,
-    written to ``work[_LINE_DIR_X]`` ... ``work[_LINE_BOUND]`` (direction, point, lower bound of
-    the squared distance) and ``iwork[_LINE_REGION]`` (cone); returns their number.
+    written to ``work[_LX]`` ... ``work[_LB]`` (direction, apex, lower bound of the squared
+    distance) and ``iwork[_LC]`` (cone); returns their number.
 
     A side can only give a candidate better than the best so far if it enters the speed disc
     and its nearest point to ``v_des`` is nearer than the best (every intersection lies on
@@ -732,17 +692,17 @@ def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
     na = 0
     for j in range(k):
         nsides = 2
-        if reg[_KIND, j] == SEG and reg[_HORIZON, j] < np.inf and reg[_FACE_GAP, j] > 0.0:
+        if reg[_KIND, j] == SEG and reg[_HOR, j] < np.inf and reg[_HF, j] > 0.0:
             nsides = 3
         for side in range(nsides):
-            ax = reg[_APEX_X, j]
-            ay = reg[_APEX_Y, j]
+            ax = reg[_AX, j]
+            ay = reg[_AY, j]
             if side == 0:
-                sx = reg[_RIGHT_X, j]
-                sy = reg[_RIGHT_Y, j]
+                sx = reg[_S1X, j]
+                sy = reg[_S1Y, j]
             elif side == 1:
-                sx = reg[_LEFT_X, j]
-                sy = reg[_LEFT_Y, j]
+                sx = reg[_S2X, j]
+                sy = reg[_S2Y, j]
             else:
                 ax, ay, sx, sy, _ = _face(reg, j)
             slack = _BOUND_TOL * (ax * ax + ay * ay + vmax2)
@@ -754,22 +714,22 @@ def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
             t = max(qx * sx + qy * sy, 0.0)
             lb = (qx - t * sx) ** 2 + (qy - t * sy) ** 2
             lbm = lb - slack - _BOUND_TOL * lb
-            work[_LINE_DIR_X, na] = sx
-            work[_LINE_DIR_Y, na] = sy
-            work[_LINE_POINT_X, na] = ax
-            work[_LINE_POINT_Y, na] = ay
-            work[_LINE_BOUND, na] = lbm
-            iwork[_LINE_REGION, na] = j
+            work[_LX, na] = sx
+            work[_LY, na] = sy
+            work[_LAX, na] = ax
+            work[_LAY, na] = ay
+            work[_LB, na] = lbm
+            iwork[_LC, na] = j
             na += meets & (not lbm > best)
     # empty sides after the last (parallel to everything: no intersection), so that rows of
     # intersections can run in whole vector lanes
     for q in range(na, na + _LANES):
-        work[_LINE_DIR_X, q] = 1.0
-        work[_LINE_DIR_Y, q] = 0.0
-        work[_LINE_POINT_X, q] = 0.0
-        work[_LINE_POINT_Y, q] = 0.0
-        work[_LINE_BOUND, q] = np.inf
-        iwork[_LINE_REGION, q] = -1
+        work[_LX, q] = 1.0
+        work[_LY, q] = 0.0
+        work[_LAX, q] = 0.0
+        work[_LAY, q] = 0.0
+        work[_LB, q] = np.inf
+        iwork[_LC, q] = -1
     return na
 
 
@@ -777,29 +737,29 @@ def _kept_sides(vdx, vdy, k, reg, vmax2, best, work, iwork):
 def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
     """Intersections of kept sides ``ia, ia + 1, ...`` with the later kept sides of other
     cones that lie in the speed disc and nearer to ``v_des`` than ``best``, in their order,
-    written as in :func:`_single_candidates` (``iwork[_CAND_ON1]``, ``iwork[_CAND_ON2]``: the two
-    cones). Stops before a row that might not fit; returns ``(number written, next ia)``."""
+    written as in :func:`_single_candidates` (``iwork[_CE]``, ``iwork[_CF]``: the two cones).
+    Stops before a row that might not fit; returns ``(number written, next ia)``."""
     cap = work.shape[1]
     m = np.uint64(0)  # (unsigned: the stores below need no wraparound)
     while ia < na - 1 and m + np.uint64(na) <= np.uint64(cap):
-        if work[_LINE_BOUND, ia] <= best:
-            ca = iwork[_LINE_REGION, ia]
-            ax = work[_LINE_POINT_X, ia]
-            ay = work[_LINE_POINT_Y, ia]
-            ex = work[_LINE_DIR_X, ia]
-            ey = work[_LINE_DIR_Y, ia]
+        if work[_LB, ia] <= best:
+            ca = iwork[_LC, ia]
+            ax = work[_LAX, ia]
+            ay = work[_LAY, ia]
+            ex = work[_LX, ia]
+            ey = work[_LY, ia]
             lo2 = ia + 1
-            if iwork[_LINE_REGION, lo2] == ca:
+            if iwork[_LC, lo2] == ca:
                 lo2 += 1
             # the row's intersections, in whole vector lanes (the sides after the last are
             # empty): no scalar remainder loop (vectorised: unsigned indices need no wraparound)
             hi = lo2 + (na - lo2 + _LANES - 1) // _LANES * _LANES
             for ib in range(np.uint64(lo2), np.uint64(hi)):
-                fx = work[_LINE_DIR_X, ib]
-                fy = work[_LINE_DIR_Y, ib]
+                fx = work[_LX, ib]
+                fy = work[_LY, ib]
                 d = ex * fy - ey * fx
-                dax = work[_LINE_POINT_X, ib] - ax
-                day = work[_LINE_POINT_Y, ib] - ay
+                dax = work[_LAX, ib] - ax
+                day = work[_LAY, ib] - ay
                 sn = dax * fy - day * fx
                 tn = dax * ey - day * ex
                 ok = (d != 0.0) & (sn * d >= 0.0) & (tn * d >= 0.0)
@@ -807,16 +767,17 @@ def _pair_candidates(ia, na, vdx, vdy, vmax2, best, work, iwork):
                 px = ax + sv * ex
                 py = ay + sv * ey
                 ok = ok & (px * px + py * py <= vmax2)
-                work[_MEET_X, ib] = px
-                work[_MEET_Y, ib] = py
-                work[_MEET_D2, ib] = (px - vdx) ** 2 + (py - vdy) ** 2 if ok else np.inf
+                work[_PX, ib] = px
+                work[_PY, ib] = py
+                work[_PD, ib] = (px - vdx) ** 2 + (py - vdy) ** 2 if ok else np.inf
             # the ones nearer than the best, in their order
             for ib in range(np.uint64(lo2), np.uint64(na)):
-                dd = work[_MEET_D2, ib]
-                _put_candidate(
-                    work, iwork, m, work[_MEET_X, ib], work[_MEET_Y, ib], dd, ca,
-                    iwork[_LINE_REGION, ib],
-                )  # fmt: skip
+                dd = work[_PD, ib]
+                work[_CX, m] = work[_PX, ib]
+                work[_CY, m] = work[_PY, ib]
+                work[_CD, m] = dd
+                iwork[_CE, m] = ca
+                iwork[_CF, m] = iwork[_LC, ib]
                 m += np.uint64(dd < best)
         ia += 1
     return np.int64(m), ia
@@ -831,33 +792,33 @@ def _capsule_hits(cx, cy, e1, e2, lo, hi, reg):
     hit = 0
     # from a whole vector lane on (the regions before lo masked): no scalar remainder loop
     for j in range(lo // _LANES * _LANES, hi):
-        px = cx - reg[_APEX_X, j]
-        py = cy - reg[_APEX_Y, j]
-        inside = (_det(reg[_LEFT_X, j], reg[_LEFT_Y, j], px, py) < 0.0) & (
-            _det(reg[_RIGHT_X, j], reg[_RIGHT_Y, j], px, py) > 0.0
+        px = cx - reg[_AX, j]
+        py = cy - reg[_AY, j]
+        inside = (_det(reg[_S2X, j], reg[_S2Y, j], px, py) < 0.0) & (
+            _det(reg[_S1X, j], reg[_S1Y, j], px, py) > 0.0
         )
         inside = inside & (j >= lo)
-        hj = reg[_HORIZON, j]
+        hj = reg[_HOR, j]
         lim = hj * (1.0 - _HORIZON_TOL)
-        r2 = reg[_RADIUS, j] * reg[_RADIUS, j]
+        r2 = reg[_RAD, j] * reg[_RAD, j]
         ww = px * px + py * py
-        ux = reg[_CENTRE_X, j]
-        uy = reg[_CENTRE_Y, j]
+        ux = reg[_UX, j]
+        uy = reg[_UY, j]
         wu = px * ux + py * uy
         cc = ux * ux + uy * uy - r2
         disc = wu * wu - ww * cc
         early = (wu > 0.0) & (cc > 0.0) & (disc >= 0.0)
         early = early & (not _at_or_beyond(cc, lim, wu, disc))
-        vx = reg[_END_X, j]
-        vy = reg[_END_Y, j]
+        vx = reg[_BX, j]
+        vy = reg[_BY, j]
         wu = px * vx + py * vy
         cc = vx * vx + vy * vy - r2
         disc = wu * wu - ww * cc
         early_b = (wu > 0.0) & (cc > 0.0) & (disc >= 0.0)
         early = early | (early_b & (not _at_or_beyond(cc, lim, wu, disc)))
         # the face: reached after hf / wn, at a point between the ends
-        hf = reg[_FACE_GAP, j]
-        wn = -(px * reg[_NORMAL_X, j] + py * reg[_NORMAL_Y, j])
+        hf = reg[_HF, j]
+        wn = -(px * reg[_NX, j] + py * reg[_NY, j])
         gx = vx - ux
         gy = vy - uy
         lam = hf * (px * gx + py * gy) - (ux * gx + uy * gy) * wn
@@ -874,26 +835,26 @@ def _capsule_hits(cx, cy, e1, e2, lo, hi, reg):
 def _cap_candidates(qx, qy, rho, vdx, vdy, j, k, reg, vmax, vmax2, work, iwork):
     """Points where the cap circle ``D(q, rho)`` of truncated region ``j`` meets a side (or a
     face) of any of the ``k`` regions, a cap circle of a later region or the speed circle,
-    inside the speed disc; written as in :func:`_single_candidates` (``iwork[_CAND_ON1]``: the
-    side's region, else -1; ``iwork[_CAND_ON2]`` -1: the caps are tested with the horizon's
-    tolerance); returns their number (at most ``10 k + 2``)."""
+    inside the speed disc; written as in :func:`_single_candidates` (``iwork[_CE]``: the side's
+    region, else -1; ``iwork[_CF]`` -1: the caps are tested with the horizon's tolerance);
+    returns their number (at most ``10 k + 2``)."""
     m = 0
     r2 = rho * rho
     hi = np.inf
     for i in range(k):
         nsides = 2
-        if reg[_KIND, i] == SEG and reg[_HORIZON, i] < np.inf and reg[_FACE_GAP, i] > 0.0:
+        if reg[_KIND, i] == SEG and reg[_HOR, i] < np.inf and reg[_HF, i] > 0.0:
             nsides = 3
         for side in range(nsides):
-            ax = reg[_APEX_X, i]
-            ay = reg[_APEX_Y, i]
+            ax = reg[_AX, i]
+            ay = reg[_AY, i]
             tmax = np.inf
             if side == 0:
-                sx = reg[_RIGHT_X, i]
-                sy = reg[_RIGHT_Y, i]
+                sx = reg[_S1X, i]
+                sy = reg[_S1Y, i]
             elif side == 1:
-                sx = reg[_LEFT_X, i]
-                sy = reg[_LEFT_Y, i]
+                sx = reg[_S2X, i]
+                sy = reg[_S2Y, i]
             else:
                 ax, ay, sx, sy, tmax = _face(reg, i)
             # |a + t s - q|^2 = rho^2 with |s| = 1
@@ -907,14 +868,18 @@ def _cap_candidates(qx, qy, rho, vdx, vdy, j, k, reg, vmax, vmax2, work, iwork):
                     t = -b + root if sign == 0 else -b - root
                     px = ax + t * sx
                     py = ay + t * sy
-                    _emit(work, iwork, m, px, py, vdx, vdy, i, -1)
+                    work[_CX, m] = px
+                    work[_CY, m] = py
+                    work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+                    iwork[_CE, m] = i
+                    iwork[_CF, m] = -1
                     m += (t >= 0.0) & (t <= tmax) & (px * px + py * py <= vmax2)
     # the caps of later regions, then the speed circle (centre 0, radius vmax)
     for i in range(j + 1, k + 1):
         ncirc = 1
         if i < k:
             kind = reg[_KIND, i]
-            hi = reg[_HORIZON, i]
+            hi = reg[_HOR, i]
             ncirc = 0
             if hi < np.inf and (kind == CONE or kind == SEG):
                 ncirc = 2 if kind == SEG else 1
@@ -924,13 +889,13 @@ def _cap_candidates(qx, qy, rho, vdx, vdy, j, k, reg, vmax, vmax2, work, iwork):
                 oy = 0.0
                 orad = vmax
             elif which == 0:
-                ox = reg[_APEX_X, i] + reg[_CENTRE_X, i] / hi
-                oy = reg[_APEX_Y, i] + reg[_CENTRE_Y, i] / hi
-                orad = reg[_RADIUS, i] / hi
+                ox = reg[_AX, i] + reg[_UX, i] / hi
+                oy = reg[_AY, i] + reg[_UY, i] / hi
+                orad = reg[_RAD, i] / hi
             else:
-                ox = reg[_END_X, i] / hi
-                oy = reg[_END_Y, i] / hi
-                orad = reg[_RADIUS, i] / hi
+                ox = reg[_BX, i] / hi
+                oy = reg[_BY, i] / hi
+                orad = reg[_RAD, i] / hi
             dx = ox - qx
             dy = oy - qy
             d2 = dx * dx + dy * dy
@@ -944,184 +909,13 @@ def _cap_candidates(qx, qy, rho, vdx, vdy, j, k, reg, vmax, vmax2, work, iwork):
                         hs = h if sign == 0 else -h
                         px = qx + a * dx - hs * dy
                         py = qy + a * dy + hs * dx
-                        _emit(work, iwork, m, px, py, vdx, vdy, -1, -1)
+                        work[_CX, m] = px
+                        work[_CY, m] = py
+                        work[_CD, m] = (px - vdx) ** 2 + (py - vdy) ** 2
+                        iwork[_CE, m] = -1
+                        iwork[_CF, m] = -1
                         m += px * px + py * py <= vmax2
     return m
-
-
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
-def _test_rows(k, reg):
-    """Lay out the rows the validity test (:func:`_blocked`) reads, for the ``k`` regions of
-    ``reg``: the truncated cones before the segments copied together (rows ``_TRUNC`` on; their
-    test is the costly one) and, when some regions are truncated or segments, the plain
-    regions' apex and sides (rows ``_PLAIN`` on). Returns ``(kp, trunc, s0, nt, ntp, pb)``: the
-    padded number of regions, whether some are truncated, the first segment region (``kp``:
-    none), the number of truncated cones copied and its padding to whole vector lanes, the
-    first row of the plain regions' apex and sides."""
-    kp = (k + _PAD - 1) // _PAD * _PAD
-    trunc = False
-    s0 = kp  # the first segment region (they come last), kp: none
-    for j in range(k):
-        if reg[_HORIZON, j] < np.inf:
-            trunc = True
-        if reg[_KIND, j] == SEG and s0 == kp:
-            s0 = j
-    nt = 0
-    for j in range(s0):
-        if reg[_HORIZON, j] < np.inf:
-            for row in range(_HORIZON + 1):
-                reg[_TRUNC + row, nt] = reg[row, j]
-            reg[_T_REGION, nt] = j
-            nt += 1
-    ntp = (nt + _LANES - 1) // _LANES * _LANES
-    for j in range(nt, ntp):
-        _put_empty(reg, _TRUNC, j)
-        reg[_T_CENTRE_X, j] = 0.0
-        reg[_T_CENTRE_Y, j] = 0.0
-        reg[_T_RADIUS, j] = 0.0
-        reg[_T_HORIZON, j] = np.inf
-        reg[_T_REGION, j] = -1.0
-    pb = 0  # the first row of the plain regions' apex and sides
-    if trunc:
-        pb = _PLAIN
-        for j in range(kp):
-            if j < s0 and reg[_HORIZON, j] == np.inf:
-                for row in range(_LEFT_Y + 1):
-                    reg[_PLAIN + row, j] = reg[row, j]
-            else:
-                _put_empty(reg, _PLAIN, j)
-    return kp, trunc, s0, nt, ntp, pb
-
-
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
-def _blocked(cx, cy, e1, e2, reg, kp, trunc, s0, nt, ntp, pb):
-    """Whether a region but ``e1``, ``e2`` holds the velocity ``(cx, cy)`` strictly inside (the
-    rows of :func:`_test_rows`): the plain ones first, the first ``_LANES`` (the nearest
-    neighbours, which block about 80% of the points tested on the Blocks benchmark) before the
-    others, then the truncated cones, which only count the collisions within their horizon,
-    then the segments. Branch-free loops (they vectorise)."""
-    hit = 0
-    for j in range(min(kp, _LANES)):
-        px = cx - reg[pb + _APEX_X, j]
-        py = cy - reg[pb + _APEX_Y, j]
-        inside = (_det(reg[pb + _LEFT_X, j], reg[pb + _LEFT_Y, j], px, py) < 0.0) & (
-            _det(reg[pb + _RIGHT_X, j], reg[pb + _RIGHT_Y, j], px, py) > 0.0
-        )
-        hit += 1 if inside & (j != e1) & (j != e2) else 0
-    if hit == 0:
-        for j in range(_LANES, kp):
-            px = cx - reg[pb + _APEX_X, j]
-            py = cy - reg[pb + _APEX_Y, j]
-            inside = (_det(reg[pb + _LEFT_X, j], reg[pb + _LEFT_Y, j], px, py) < 0.0) & (
-                _det(reg[pb + _RIGHT_X, j], reg[pb + _RIGHT_Y, j], px, py) > 0.0
-            )
-            hit += 1 if inside & (j != e1) & (j != e2) else 0
-    if hit == 0 and nt > 0:
-        f1 = float(e1)
-        f2 = float(e2)
-        for j in range(ntp):
-            px = cx - reg[_T_APEX_X, j]
-            py = cy - reg[_T_APEX_Y, j]
-            inside = (_det(reg[_T_LEFT_X, j], reg[_T_LEFT_Y, j], px, py) < 0.0) & (
-                _det(reg[_T_RIGHT_X, j], reg[_T_RIGHT_Y, j], px, py) > 0.0
-            )
-            ux = reg[_T_CENTRE_X, j]
-            uy = reg[_T_CENTRE_Y, j]
-            hj = reg[_T_HORIZON, j]
-            wu = px * ux + py * uy
-            cc = ux * ux + uy * uy - reg[_T_RADIUS, j] * reg[_T_RADIUS, j]
-            disc = wu * wu - (px * px + py * py) * cc
-            late = (
-                (hj < np.inf)
-                & (wu > 0.0)
-                & (cc > 0.0)
-                & (disc >= 0.0)
-                & _at_or_beyond(cc, hj * (1.0 - _HORIZON_TOL), wu, disc)
-            )
-            tj = reg[_T_REGION, j]
-            hit += 1 if inside & (not late) & (tj != f1) & (tj != f2) else 0
-    if hit == 0 and trunc and s0 < kp:
-        hit = _capsule_hits(cx, cy, e1, e2, s0, kp, reg)
-    return hit != 0
-
-
-@njit(cache=_CACHE, error_model="numpy", fastmath=_FAST, inline="always")
-def _fallback(vdx, vdy, k, reg, w, samp, work):
-    """The penalty fallback (eq. 20-21), when no candidate is free: the velocity of least
-    penalty ``w / tc(v) + |v - v_des|`` over ``v_des`` and the sampled admissible velocities
-    (``samp``, see :func:`choose_velocity`); the standstill ``(0, 0)`` if every one collides
-    at once.
-
-    ``v_des`` and the standstill come first: their least penalty bounds the rest, and a sample
-    whose distance to ``v_des`` alone exceeds it cannot win (the collision term is >= 0); the
-    others are gathered in their order, so ties go to the same sample. Then the nearest
-    regions first (the neighbours come nearest first): a sample whose penalty with them alone
-    exceeds a penalty reached already cannot win (the penalty only grows with more regions,
-    rounding included). Rows of ``work``: the samples (``_SX``, ``_SY``, ``_SINV``: velocity and
-    inverse collision time), one sample with every region (``_PROBE`` .. ``_PROBE + 2``) and the
-    samples' distances to ``v_des`` (``_SDIST``)."""
-    ns = samp.shape[1] - 1
-    bx = 0.0
-    by = 0.0
-    samp[_SX, 0] = vdx
-    samp[_SY, 0] = vdy
-    n1 = min(2, ns + 1)
-    _inverse_collision_times(samp, _SX, n1, k, reg)
-    bestp = np.inf
-    for q in range(n1):
-        if samp[_SINV, q] != np.inf:
-            pen = w * samp[_SINV, q] + math.sqrt(
-                (samp[_SX, q] - vdx) ** 2 + (samp[_SY, q] - vdy) ** 2
-            )
-            if pen < bestp:
-                bestp = pen
-                bx = samp[_SX, q]
-                by = samp[_SY, q]
-    cut = bestp * (1.0 + _BOUND_TOL)
-    m = 0
-    for q in range(n1, ns + 1):
-        sx = samp[_SX, q]
-        sy = samp[_SY, q]
-        dist = math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2)
-        work[_SX, m] = sx
-        work[_SY, m] = sy
-        work[_SDIST, m] = dist
-        m += not dist > cut
-    kf = min(k, _FALLBACK_FIRST)
-    _inverse_collision_times(work, _SX, m, kf, reg)
-    if kf < k and m > 0:
-        qs = -1
-        low = np.inf
-        for q in range(m):
-            pen = w * work[_SINV, q] + work[_SDIST, q]
-            if pen < low:
-                low = pen
-                qs = q
-        bound = bestp
-        if qs >= 0:
-            work[_PROBE, 0] = work[_SX, qs]
-            work[_PROBE + 1, 0] = work[_SY, qs]
-            _inverse_collision_times(work, _PROBE, 1, k, reg)
-            if work[_PROBE + 2, 0] != np.inf:
-                bound = min(bound, w * work[_PROBE + 2, 0] + work[_SDIST, qs])
-        mm = 0
-        for q in range(m):
-            pen = w * work[_SINV, q] + work[_SDIST, q]
-            work[_SX, mm] = work[_SX, q]
-            work[_SY, mm] = work[_SY, q]
-            work[_SINV, mm] = work[_SINV, q]
-            work[_SDIST, mm] = work[_SDIST, q]
-            mm += not pen > bound
-        m = mm
-        _inverse_times_over(work, _SX, m, kf, k, reg)
-    for q in range(m):
-        if work[_SINV, q] != np.inf:
-            pen = w * work[_SINV, q] + work[_SDIST, q]
-            if pen < bestp:
-                bestp = pen
-                bx = work[_SX, q]
-                by = work[_SY, q]
-    return bx, by
 
 
 @_kernel(_F8, _F8, _I8, _F2, _F8, _F8, _F2, _F2, _I2, error_model="numpy", fastmath=_FAST)
@@ -1134,13 +928,45 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     :func:`region_buffers`.
 
     The chosen velocity is the nearest free candidate to ``v_des`` (of equally near ones,
-    the first generated). Candidates are generated in batches, in a fixed order (the stages
-    below); each one nearer than the best so far is tested against all regions at once
-    (:func:`_blocked`, on the rows laid out by :func:`_test_rows`). When none is free,
-    :func:`_fallback`.
+    the first generated). Candidates are generated in batches, in a fixed order; each one
+    nearer than the best so far is tested against all regions at once, without branches
+    (the loop vectorises).
     """
+    ns = samp.shape[1] - 1
     vmax2 = vmax * vmax * (1.0 + _SPEED_TOL)
-    kp, trunc, s0, nt, ntp, pb = _test_rows(k, reg)
+    kp = (k + _PAD - 1) // _PAD * _PAD
+    trunc = False
+    s0 = kp  # the first segment region (they come last), kp: none
+    for j in range(k):
+        if reg[_HOR, j] < np.inf:
+            trunc = True
+        if reg[_KIND, j] == SEG and s0 == kp:
+            s0 = j
+    # the truncated cones before the segments, copied together (their test is the costly one)
+    nt = 0
+    for j in range(s0):
+        if reg[_HOR, j] < np.inf:
+            for row in range(_HOR + 1):
+                reg[_TRUNC + row, nt] = reg[row, j]
+            reg[_TJ, nt] = j
+            nt += 1
+    ntp = (nt + _LANES - 1) // _LANES * _LANES
+    for j in range(nt, ntp):
+        _put_empty(reg, _TRUNC, j)
+        reg[_TUX, j] = 0.0
+        reg[_TUY, j] = 0.0
+        reg[_TRAD, j] = 0.0
+        reg[_THOR, j] = np.inf
+        reg[_TJ, j] = -1.0
+    pb = 0  # the first row of the plain regions' apex and sides
+    if trunc:
+        pb = _PLAIN
+        for j in range(kp):
+            if j < s0 and reg[_HOR, j] == np.inf:
+                for row in range(_S2Y + 1):
+                    reg[_PLAIN + row, j] = reg[row, j]
+            else:
+                _put_empty(reg, _PLAIN, j)
     vdx = pref_x
     vdy = pref_y
     fell = False
@@ -1165,7 +991,11 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
     while going:
         m = 0
         if stage == 0:
-            _put_candidate(work, iwork, 0, vdx, vdy, 0.0, -1, -1)
+            work[_CX, 0] = vdx
+            work[_CY, 0] = vdy
+            work[_CD, 0] = 0.0
+            iwork[_CE, 0] = -1
+            iwork[_CF, 0] = -1
             m = 1
             stage = 1
         elif stage == 1:
@@ -1183,18 +1013,18 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
         elif stage == 3:
             j = jc // 2
             if j < k:
-                hj = reg[_HORIZON, j]
+                hj = reg[_HOR, j]
                 kind = reg[_KIND, j]
                 use = (hj < np.inf) & ((kind == CONE) | (kind == SEG))
                 use = use & ((jc % 2 == 0) | (kind == SEG))
                 if use:
                     if jc % 2 == 0:
-                        qx = reg[_APEX_X, j] + reg[_CENTRE_X, j] / hj
-                        qy = reg[_APEX_Y, j] + reg[_CENTRE_Y, j] / hj
+                        qx = reg[_AX, j] + reg[_UX, j] / hj
+                        qy = reg[_AY, j] + reg[_UY, j] / hj
                     else:
-                        qx = reg[_END_X, j] / hj
-                        qy = reg[_END_Y, j] / hj
-                    rho = reg[_RADIUS, j] / hj
+                        qx = reg[_BX, j] / hj
+                        qy = reg[_BY, j] / hj
+                    rho = reg[_RAD, j] / hj
                     gap = math.sqrt((vdx - qx) ** 2 + (vdy - qy) ** 2) - rho
                     if gap * gap * (1.0 - _BOUND_TOL) <= best:
                         m = _cap_candidates(
@@ -1206,20 +1036,132 @@ def choose_velocity(pref_x, pref_y, k, reg, vmax, w, samp, work, iwork):
         else:
             going = False
         for q in range(m):
-            if work[_CAND_D2, q] < best:
-                cx = work[_CAND_X, q]
-                cy = work[_CAND_Y, q]
-                e1 = iwork[_CAND_ON1, q]
-                e2 = iwork[_CAND_ON2, q]
-                if not _blocked(cx, cy, e1, e2, reg, kp, trunc, s0, nt, ntp, pb):
-                    best = work[_CAND_D2, q]
+            if work[_CD, q] < best:
+                cx = work[_CX, q]
+                cy = work[_CY, q]
+                e1 = iwork[_CE, q]
+                e2 = iwork[_CF, q]
+                # number of regions but e1, e2 holding (cx, cy) strictly inside: the plain
+                # ones first, the first _LANES (the nearest neighbours, which block about 80%
+                # of the points tested on the Blocks benchmark) before the others, then the
+                # truncated cones, which only count the collisions within their horizon, then
+                # the segments
+                hit = 0
+                for j in range(min(kp, _LANES)):
+                    px = cx - reg[pb + _AX, j]
+                    py = cy - reg[pb + _AY, j]
+                    inside = (_det(reg[pb + _S2X, j], reg[pb + _S2Y, j], px, py) < 0.0) & (
+                        _det(reg[pb + _S1X, j], reg[pb + _S1Y, j], px, py) > 0.0
+                    )
+                    hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0:
+                    for j in range(_LANES, kp):
+                        px = cx - reg[pb + _AX, j]
+                        py = cy - reg[pb + _AY, j]
+                        inside = (_det(reg[pb + _S2X, j], reg[pb + _S2Y, j], px, py) < 0.0) & (
+                            _det(reg[pb + _S1X, j], reg[pb + _S1Y, j], px, py) > 0.0
+                        )
+                        hit += 1 if inside & (j != e1) & (j != e2) else 0
+                if hit == 0 and nt > 0:
+                    f1 = float(e1)
+                    f2 = float(e2)
+                    for j in range(ntp):
+                        px = cx - reg[_TAX, j]
+                        py = cy - reg[_TAY, j]
+                        inside = (_det(reg[_TS2X, j], reg[_TS2Y, j], px, py) < 0.0) & (
+                            _det(reg[_TS1X, j], reg[_TS1Y, j], px, py) > 0.0
+                        )
+                        ux = reg[_TUX, j]
+                        uy = reg[_TUY, j]
+                        hj = reg[_THOR, j]
+                        wu = px * ux + py * uy
+                        cc = ux * ux + uy * uy - reg[_TRAD, j] * reg[_TRAD, j]
+                        disc = wu * wu - (px * px + py * py) * cc
+                        late = (
+                            (hj < np.inf)
+                            & (wu > 0.0)
+                            & (cc > 0.0)
+                            & (disc >= 0.0)
+                            & _at_or_beyond(cc, hj * (1.0 - _HORIZON_TOL), wu, disc)
+                        )
+                        tj = reg[_TJ, j]
+                        hit += 1 if inside & (not late) & (tj != f1) & (tj != f2) else 0
+                if hit == 0 and trunc and s0 < kp:
+                    hit = _capsule_hits(cx, cy, e1, e2, s0, kp, reg)
+                if hit == 0:
+                    best = work[_CD, q]
                     bx = cx
                     by = cy
         if best == 0.0:
             going = False
     if best == np.inf:
+        # ---- fallback (eq. 20-21): least penalty over v_des and sampled admissible
+        # velocities; standstill (bx, by = 0) if every one collides at once
         fell = True
-        bx, by = _fallback(vdx, vdy, k, reg, w, samp, work)
+        samp[0, 0] = vdx
+        samp[1, 0] = vdy
+        # v_des and the standstill first: their least penalty bounds the rest, and a sample
+        # whose distance to v_des alone exceeds it cannot win (the collision term is >= 0);
+        # the others are gathered in their order, so ties go to the same sample
+        n1 = min(2, ns + 1)
+        _inverse_collision_times(samp, 0, n1, k, reg)
+        bestp = np.inf
+        for q in range(n1):
+            if samp[2, q] != np.inf:
+                pen = w * samp[2, q] + math.sqrt((samp[0, q] - vdx) ** 2 + (samp[1, q] - vdy) ** 2)
+                if pen < bestp:
+                    bestp = pen
+                    bx = samp[0, q]
+                    by = samp[1, q]
+        cut = bestp * (1.0 + _BOUND_TOL)
+        m = 0
+        for q in range(n1, ns + 1):
+            sx = samp[0, q]
+            sy = samp[1, q]
+            dist = math.sqrt((sx - vdx) ** 2 + (sy - vdy) ** 2)
+            work[0, m] = sx
+            work[1, m] = sy
+            work[6, m] = dist
+            m += not dist > cut
+        # (rows 0, 1: the samples, 2: their inverse collision time, 6: their distance to
+        # v_des; rows 3 to 5 of column 0: one sample with every region)
+        # the nearest regions first (the neighbours come nearest first); a sample whose
+        # penalty with them alone exceeds a penalty reached already cannot win (the
+        # penalty only grows with more regions, rounding included)
+        kf = min(k, _FALLBACK_FIRST)
+        _inverse_collision_times(work, 0, m, kf, reg)
+        if kf < k and m > 0:
+            qs = -1
+            low = np.inf
+            for q in range(m):
+                pen = w * work[2, q] + work[6, q]
+                if pen < low:
+                    low = pen
+                    qs = q
+            bound = bestp
+            if qs >= 0:
+                work[3, 0] = work[0, qs]
+                work[4, 0] = work[1, qs]
+                _inverse_collision_times(work, 3, 1, k, reg)
+                if work[5, 0] != np.inf:
+                    bound = min(bound, w * work[5, 0] + work[6, qs])
+            mm = 0
+            for q in range(m):
+                pen = w * work[2, q] + work[6, q]
+                work[0, mm] = work[0, q]
+                work[1, mm] = work[1, q]
+                work[2, mm] = work[2, q]
+                work[6, mm] = work[6, q]
+                mm += not pen > bound
+            m = mm
+            _inverse_times_over(work, 0, m, kf, k, reg)
+        for q in range(m):
+            if work[2, q] != np.inf:
+                pen = w * work[2, q] + work[6, q]
+                if pen < bestp:
+                    bestp = pen
+                    bx = work[0, q]
+                    by = work[1, q]
     return bx, by, fell
 
 
