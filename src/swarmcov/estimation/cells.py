@@ -203,7 +203,13 @@ class CellGaussianProcess(CellStatistics, FromConfig):
         vals = as_values(values, pts.shape[0])
         if pts.shape[0] == 0:
             return
-        idx = self.snap(pts)
+        self._add_snapped(self.snap(pts), vals)
+        self._n += pts.shape[0]
+        self._predictor = None
+
+    def _add_snapped(self, idx: np.ndarray, vals: np.ndarray) -> None:
+        """Fold measurements ``vals`` snapped to the flat cells ``idx`` into the posterior and
+        the per-cell counts and sums (one update per distinct cell)."""
         cells, inverse, count = np.unique(idx, return_inverse=True, return_counts=True)
         total = np.bincount(inverse, weights=vals, minlength=cells.shape[0])
         if self._basis is not None:
@@ -212,8 +218,6 @@ class CellGaussianProcess(CellStatistics, FromConfig):
             self._add_cells(cells, count, total)
         np.add.at(self._counts, cells, count)
         np.add.at(self._sums, cells, total)
-        self._n += pts.shape[0]
-        self._predictor = None
 
     def _cholesky(self, s: np.ndarray) -> np.ndarray:
         try:

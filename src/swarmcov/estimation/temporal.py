@@ -231,15 +231,8 @@ class TemporalCellGaussianProcess(CellGaussianProcess):
         idx = self.snap(pts)
         for t in np.unique(ts):
             sel = ts == t
-            cells, inverse, count = np.unique(idx[sel], return_inverse=True, return_counts=True)
-            total = np.bincount(inverse, weights=vals[sel], minlength=cells.shape[0])
             self._advance(float(t))
-            if self._basis is not None:
-                self._add_weights(cells, count, total)
-            else:
-                self._add_cells(cells, count, total)
-            np.add.at(self._counts, cells, count)
-            np.add.at(self._sums, cells, total)
+            self._add_snapped(idx[sel], vals[sel])
         self._n += pts.shape[0]
         self._predictor = None
 
